@@ -21,10 +21,11 @@
   q5 = 0); cutter_tip = 0.082 m further along the approach axis (the cutter of §4.6 points
   straight ahead between the fingers).
 
-  Collision geometry: primitives sized from docs of the modules (device-facts §1, §2, §6.2).
-  The J1 stator and the column above it are coaxial with the J1 axis, so they are invariant
-  under q1 and are modelled on base_link; link1 carries the J2 housing. Each housing sits on
-  the link before its joint (the module body), each tube on the link after it. The gripper
+  Collision geometry: primitives sized from the module dimensions (device-facts §1, §2,
+  §6.2). base_link: the PRL-100 module of joint 1; link1: the J1 output / J2 mount and the
+  PRL-100 housing of joint 2. Each housing sits on the link before its joint (the module
+  body); each tube runs between two housings on the link after a joint, so links that are
+  not neighbours touch nowhere, and neighbours only at their joint. The gripper
   opening is not a model joint: "fingers" is the volume the two fingers sweep over the full
   60 mm stroke. Limits: device-facts §6.1 (Schunk LWA/Dumbo practice; read the modules'
   own limits on the real arm).
@@ -32,14 +33,14 @@
 <robot name="schunk_5dof">
 
   <link name="base_link">
-    <!-- PRL-100 J1 stator and column, z 0 .. 0.205, coaxial with joint1 -->
-    <visual name="base_column">
-      <origin xyz="0 0 0.1025" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.056" length="0.205"/></geometry>
+    <!-- PRL-100 module of joint 1 on the mounting plate, z 0 .. 0.16 -->
+    <visual name="j1_module">
+      <origin xyz="0 0 0.08" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.056" length="0.16"/></geometry>
     </visual>
-    <collision name="base_column">
-      <origin xyz="0 0 0.1025" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.056" length="0.205"/></geometry>
+    <collision name="j1_module">
+      <origin xyz="0 0 0.08" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.056" length="0.16"/></geometry>
     </collision>
   </link>
 
@@ -52,6 +53,15 @@
   </joint>
 
   <link name="link1">
+    <!-- the J1 output flange and J2 mount, z 0.16 .. 0.212, coaxial with joint1 -->
+    <visual name="connector">
+      <origin xyz="0 0 0.186" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.040" length="0.052"/></geometry>
+    </visual>
+    <collision name="connector">
+      <origin xyz="0 0 0.186" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.040" length="0.052"/></geometry>
+    </collision>
     <!-- PRL-100 housing of joint 2, its axis along y of link1, at the height d1 -->
     <visual name="j2_housing">
       <origin xyz="0 0 0.268" rpy="1.5707963267948966 0 0"/>
@@ -73,14 +83,14 @@
   </joint>
 
   <link name="link2">
-    <!-- tube J2 -> J3 along x (a2) and the PRL-80 housing of joint 3 -->
+    <!-- tube between the J2 and J3 housings along x (a2), and the PRL-80 housing of joint 3 -->
     <visual name="link2_tube">
-      <origin xyz="0.095 0 0" rpy="0 1.5707963267948966 0"/>
-      <geometry><cylinder radius="0.051" length="0.190"/></geometry>
+      <origin xyz="0.1005 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.050" length="0.089"/></geometry>
     </visual>
     <collision name="link2_tube">
-      <origin xyz="0.095 0 0" rpy="0 1.5707963267948966 0"/>
-      <geometry><cylinder radius="0.051" length="0.190"/></geometry>
+      <origin xyz="0.1005 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.050" length="0.089"/></geometry>
     </collision>
     <visual name="j3_housing">
       <origin xyz="0.190 0 0" rpy="0 0 0"/>
@@ -102,14 +112,14 @@
   </joint>
 
   <link name="link3">
-    <!-- tube J3 -> J4 along x (a3) and the PRL-80 housing of joint 4 -->
+    <!-- tube between the J3 and J4 housings along x (a3), and the PRL-80 housing of joint 4 -->
     <visual name="link3_tube">
       <origin xyz="0.085 0 0" rpy="0 1.5707963267948966 0"/>
-      <geometry><cylinder radius="0.045" length="0.170"/></geometry>
+      <geometry><cylinder radius="0.045" length="0.080"/></geometry>
     </visual>
     <collision name="link3_tube">
       <origin xyz="0.085 0 0" rpy="0 1.5707963267948966 0"/>
-      <geometry><cylinder radius="0.045" length="0.170"/></geometry>
+      <geometry><cylinder radius="0.045" length="0.080"/></geometry>
     </collision>
     <visual name="j4_housing">
       <origin xyz="0.170 0 0" rpy="0 0 0"/>

@@ -36,7 +36,8 @@ def test_omni_joints_and_limits(omni_model):
 
 def test_collision_geometry_is_named_after_the_urdf(arm):
     names = [o.name for o in arm.geometry.geometryObjects]
-    assert names == ["base_link/base_column", "link1/j2_housing", "link2/link2_tube",
+    assert names == ["base_link/j1_module", "link1/connector", "link1/j2_housing",
+                     "link2/link2_tube",
                      "link2/j3_housing", "link3/link3_tube", "link3/j4_housing", "link4/prl60",
                      "link5/fts", "link5/gripper_body", "link5/fingers", "link5/cutter"]
 
