@@ -51,6 +51,9 @@ class RobotConfig:
     path: Path | None
     model: ModelSection = field(default_factory=ModelSection)
     analytic: AnalyticSection | None = None
+    #: the safety sections ([limits], [table], [self_collision], [guard]), see
+    #: modelctl.safety.settings; None where the file has none
+    safety: Any = None
 
 
 class _Table:
@@ -89,6 +92,62 @@ class _Table:
             raise ConfigError(f"{self._where(key)} = {value!r} must be {need}")
         return value
 
+    def number_or(self, key: str, default: float, positive: bool = False,
+                  minimum: float | None = None) -> float:
+        if key not in self.data:
+            self.used.add(key)
+            return default
+        value = self.number(key, positive=positive)
+        if minimum is not None and value < minimum:
+            raise ConfigError(f"{self._where(key)} = {value!r} must be at least {minimum}")
+        return value
+
+    def integer_or(self, key: str, default: int, minimum: int = 0) -> int:
+        self.used.add(key)
+        if key not in self.data:
+            return default
+        value = self.data[key]
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            raise ConfigError(f"{self._where(key)} = {value!r} must be a whole number "
+                              f">= {minimum}")
+        return value
+
+    def boolean(self, key: str, default: bool) -> bool:
+        self.used.add(key)
+        if key not in self.data:
+            return default
+        value = self.data[key]
+        if not isinstance(value, bool):
+            raise ConfigError(f"{self._where(key)} = {value!r} must be true or false")
+        return value
+
+    def vector(self, key: str, size: int) -> tuple[float, ...] | None:
+        self.used.add(key)
+        if key not in self.data:
+            return None
+        value = self.data[key]
+        if (not isinstance(value, list) or len(value) != size
+                or not all(isinstance(v, int | float) and not isinstance(v, bool)
+                           and math.isfinite(v) for v in value)):
+            raise ConfigError(f"{self._where(key)} = {value!r} must be a list of {size} "
+                              "finite numbers")
+        return tuple(float(v) for v in value)
+
+    def strings(self, key: str) -> tuple[str, ...]:
+        self.used.add(key)
+        value = self.data.get(key, [])
+        if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
+            raise ConfigError(f"{self._where(key)} = {value!r} must be a list of names")
+        return tuple(value)
+
+    def tables(self, key: str) -> list[dict[str, Any]]:
+        self.used.add(key)
+        value = self.data.get(key, [])
+        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+            raise ConfigError(f"{self._where(key)} must be an array of tables "
+                              f"([[{self.section}.{key}]])")
+        return value
+
     def done(self) -> None:
         extra = sorted(set(self.data) - self.used)
         if extra:
@@ -116,6 +175,8 @@ def _analytic_section(path: Path, data: object) -> AnalyticSection:
 
 
 _SECTIONS = {"model": _model_section, "analytic": _analytic_section}
+#: sections read by modelctl.safety.settings
+SAFETY_SECTIONS = ("limits", "table", "self_collision", "guard")
 
 
 def load_config(urdf: str | Path, required: bool = False) -> RobotConfig:
@@ -131,10 +192,14 @@ def load_config(urdf: str | Path, required: bool = False) -> RobotConfig:
             raw: dict[str, Any] = tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc}); fix the file") from None
-    unknown = sorted(set(raw) - set(_SECTIONS))
+    known = (*_SECTIONS, *SAFETY_SECTIONS)
+    unknown = sorted(set(raw) - set(known))
     if unknown:
         raise ConfigError(f"{path}: unknown section(s) [{'], ['.join(unknown)}]; "
-                          f"known: [{'], ['.join(_SECTIONS)}]")
+                          f"known: [{'], ['.join(known)}]")
     model = _model_section(path, raw.get("model", {}))
     analytic = _analytic_section(path, raw["analytic"]) if "analytic" in raw else None
-    return RobotConfig(path=path, model=model, analytic=analytic)
+    from modelctl.safety.settings import read_safety  # the safety package owns its sections
+
+    safety = read_safety(path, raw, model)
+    return RobotConfig(path=path, model=model, analytic=analytic, safety=safety)

@@ -1,0 +1,201 @@
+"""The safety sections of the configuration beside the URDF.
+
+``[limits]``, ``[table]``, ``[self_collision]`` (with its ``[[self_collision.spheres]]``) and
+``[guard]``; read and checked by :func:`modelctl.config.load_config`. Names that refer to
+the URDF (geometry, links, frames) are checked when the safety layer is built on a model
+(:func:`modelctl.safety.guard.SafetyGuard.from_config`), with errors that name this file.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from modelctl.config import ModelSection, _Table
+from modelctl.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class LimitsSettings:
+    """``[limits]``: host-side joint limits inside the URDF's."""
+
+    #: keep this far (rad or m) inside the URDF position limits
+    margin: float = 0.01
+    #: fraction of the URDF velocity limit a command may use per cycle
+    velocity_scale: float = 1.0
+
+
+@dataclass(frozen=True)
+class TableSettings:
+    """``[table]``: the table top (thesis §8.1), in the base frame (m)."""
+
+    height: float = 0.0
+    #: nothing may come closer to the table top than this
+    margin: float = 0.01
+    #: frames whose origin must stay above the table, besides every sphere
+    points: tuple[str, ...] = ("tcp",)
+
+    @property
+    def z_min(self) -> float:
+        return self.height + self.margin
+
+
+@dataclass(frozen=True)
+class SphereSpec:
+    """One ``[[self_collision.spheres]]`` entry: how to cover one collision geometry."""
+
+    #: "link/name" of a URDF collision element (cylinder, box or sphere) to cover ...
+    geometry: str | None = None
+    #: ... or explicit centres (m) in the frame of ``link``
+    link: str | None = None
+    centres: tuple[tuple[float, float, float], ...] = ()
+    #: sphere radius (m); with ``single`` it may be omitted and is then computed
+    radius: float | None = None
+    #: one sphere around the whole geometry (the thesis's tool box)
+    single: bool = False
+    #: name used in messages and codes (default: the geometry name)
+    name: str = ""
+
+
+@dataclass(frozen=True)
+class SelfCollisionSettings:
+    """``[self_collision]``: the sphere model of thesis §8.2."""
+
+    #: spheres collide when their centres are closer than r_i + r_j + buffer (m)
+    buffer: float = 0.005
+    #: every point of a covered geometry lies at least this deep inside a sphere (m)
+    clearance: float = 0.002
+    #: pairs of links never checked (neighbouring links are never checked)
+    ignore: tuple[tuple[str, str], ...] = ()
+    spheres: tuple[SphereSpec, ...] = ()
+
+
+@dataclass(frozen=True)
+class GuardSettings:
+    """``[guard]``: projection of unsafe commands onto the safe set (optional QP layer)."""
+
+    qp: bool = False
+    solver: str = "osqp"
+    #: weights of ||q - q_cmd||^2_W, one per joint (default: all 1)
+    weights: tuple[float, ...] = ()
+    #: the QP keeps this much extra margin (m or rad) against linearisation error
+    tighten: float = 0.001
+    #: how many of the closest sphere pairs enter the QP each cycle
+    pairs_in_qp: int = 8
+    #: solver tolerance (absolute and relative)
+    tolerance: float = 1e-7
+
+
+@dataclass(frozen=True)
+class SafetySettings:
+    path: Path | None = None
+    limits: LimitsSettings = field(default_factory=LimitsSettings)
+    table: TableSettings | None = field(default_factory=TableSettings)
+    self_collision: SelfCollisionSettings | None = None
+    guard: GuardSettings = field(default_factory=GuardSettings)
+
+
+def _limits(path: Path, data: object) -> LimitsSettings:
+    t = _Table(path, "limits", data)
+    out = LimitsSettings(margin=t.number_or("margin", 0.01, minimum=0.0),
+                         velocity_scale=t.number_or("velocity_scale", 1.0, positive=True))
+    t.done()
+    return out
+
+
+def _table(path: Path, data: object, model: ModelSection) -> TableSettings:
+    t = _Table(path, "table", data)
+    default_points = (model.tool_frame,) + ((model.cutter_frame,) if model.cutter_frame else ())
+    points = t.strings("points") if "points" in t.data else default_points
+    out = TableSettings(height=t.number_or("height", 0.0),
+                        margin=t.number_or("margin", 0.01, minimum=0.0), points=points)
+    t.done()
+    return out
+
+
+def _sphere(path: Path, k: int, data: dict[str, Any]) -> SphereSpec:
+    t = _Table(path, f"self_collision.spheres #{k + 1}", data)
+    geometry = t.string("geometry")
+    link = t.string("link")
+    centres_raw = t.data.get("centres")
+    t.used.add("centres")
+    radius = t.number("radius", positive=True) if "radius" in t.data else None
+    t.used.add("radius")
+    single = t.boolean("single", False)
+    name = t.string("name") or geometry or link or f"spheres{k + 1}"
+    t.done()
+    where = f"{path}: [[self_collision.spheres]] #{k + 1}"
+    if (geometry is None) == (link is None):
+        raise ConfigError(f"{where} needs either geometry = \"link/name\" (a URDF collision "
+                          "element to cover) or link = \"...\" with centres = [[x, y, z], ...]")
+    centres: tuple[tuple[float, float, float], ...] = ()
+    if link is not None:
+        ok = (isinstance(centres_raw, list) and centres_raw
+              and all(isinstance(c, list) and len(c) == 3
+                      and all(isinstance(v, int | float) and not isinstance(v, bool) for v in c)
+                      for c in centres_raw))
+        if not ok:
+            raise ConfigError(f"{where}: centres must be a non-empty list of [x, y, z] in m")
+        centres = tuple((float(c[0]), float(c[1]), float(c[2])) for c in centres_raw)
+        if radius is None:
+            raise ConfigError(f"{where}: explicit centres need radius = <m>")
+        if single:
+            raise ConfigError(f"{where}: single = true goes with geometry, not centres")
+    elif centres_raw is not None:
+        raise ConfigError(f"{where}: centres go with link, not with geometry")
+    if geometry is not None and radius is None and not single:
+        raise ConfigError(f"{where}: give radius = <m> (or single = true for one sphere)")
+    return SphereSpec(geometry=geometry, link=link, centres=centres, radius=radius,
+                      single=single, name=name)
+
+
+def _self_collision(path: Path, data: object) -> SelfCollisionSettings:
+    t = _Table(path, "self_collision", data)
+    buffer = t.number_or("buffer", 0.005, minimum=0.0)
+    clearance = t.number_or("clearance", 0.002, minimum=0.0)
+    t.used.add("ignore")
+    raw_ignore = t.data.get("ignore", [])
+    if not isinstance(raw_ignore, list) or not all(
+            isinstance(p, list) and len(p) == 2 and all(isinstance(n, str) for n in p)
+            for p in raw_ignore):
+        raise ConfigError(f"{path}: [self_collision] ignore must be a list of "
+                          "[\"link_a\", \"link_b\"] pairs")
+    specs = tuple(_sphere(path, k, d) for k, d in enumerate(t.tables("spheres")))
+    t.done()
+    if not specs:
+        raise ConfigError(f"{path}: [self_collision] has no [[self_collision.spheres]]; "
+                          "declare the sphere model or remove the section")
+    return SelfCollisionSettings(buffer=buffer, clearance=clearance,
+                                 ignore=tuple((a, b) for a, b in raw_ignore), spheres=specs)
+
+
+def _guard(path: Path, data: object) -> GuardSettings:
+    t = _Table(path, "guard", data)
+    qp = t.boolean("qp", False)
+    solver = t.string("solver", "osqp") or "osqp"
+    t.used.add("weights")
+    weights_raw = t.data.get("weights", [])
+    if not isinstance(weights_raw, list) or not all(
+            isinstance(w, int | float) and not isinstance(w, bool) and w > 0
+            for w in weights_raw):
+        raise ConfigError(f"{path}: [guard] weights must be a list of positive numbers, "
+                          "one per joint")
+    out = GuardSettings(qp=qp, solver=solver, weights=tuple(float(w) for w in weights_raw),
+                        tighten=t.number_or("tighten", 0.001, minimum=0.0),
+                        pairs_in_qp=t.integer_or("pairs_in_qp", 8, minimum=1),
+                        tolerance=t.number_or("tolerance", 1e-7, positive=True))
+    t.done()
+    return out
+
+
+def read_safety(path: Path, raw: dict[str, Any], model: ModelSection) -> SafetySettings:
+    """The safety sections of one parsed configuration file (defaults where absent)."""
+    return SafetySettings(
+        path=path,
+        limits=_limits(path, raw.get("limits", {})),
+        table=_table(path, raw.get("table", {}), model),
+        self_collision=(_self_collision(path, raw["self_collision"])
+                        if "self_collision" in raw else None),
+        guard=_guard(path, raw.get("guard", {})),
+    )

@@ -1,0 +1,177 @@
+"""The sphere model of self-collision (thesis §8.2, the skeleton algorithm).
+
+Spheres are fixed in the frames of the joints that move them; their world centres come
+from the joint placements, of one configuration (Pinocchio) or of a batch (the numpy
+:class:`~modelctl.kinematics.chain.Chain`). Two spheres i, j collide when the distance
+between their centres is below r_i + r_j + buffer (the thesis prints |r_i - r_j|, see
+docs/thesis-errata.md), so the signed margin of a pair is |c_i - c_j| - r_i - r_j - buffer
+and the model's margin is the smallest over all checked pairs. Every pair of spheres on
+two different, non-neighbouring bodies is checked (the thesis checked base-a3 and
+base-a4 only), except body pairs the configuration says to ignore.
+
+:meth:`SphereModel.from_settings` builds the model from the ``[self_collision]`` section:
+each entry covers one URDF collision primitive (:mod:`.covering`) or lists explicit centres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from modelctl.errors import ConfigError
+from modelctl.model import RobotModel
+from modelctl.safety.covering import cover
+from modelctl.safety.geometry import find_primitive
+from modelctl.safety.settings import SelfCollisionSettings
+
+#: configurations per pass of the batch evaluation (keeps temporaries in cache)
+CHUNK = 2048
+
+
+def body_names(model: RobotModel) -> tuple[str, ...]:
+    """A link name for each joint index: the root link for 0, else the joint's child link."""
+    child = {j.name: j.child for j in model.urdf.joints}
+    return (model.urdf.root_link, *(child[model.pin.names[j]] for j in range(1, model.pin.njoints)))
+
+
+def neighbours(model: RobotModel, a: int, b: int) -> bool:
+    parents = model.pin.parents
+    return a == b or parents[b] == a or parents[a] == b
+
+
+@dataclass(frozen=True, eq=False)
+class SphereModel:
+    """Spheres (S) and the pairs (P) between them that are checked."""
+
+    names: tuple[str, ...]            # per sphere: "group[k]"
+    links: tuple[str, ...]            # per sphere: the link it covers
+    joints: np.ndarray                # (S,) parent joint of each sphere
+    local: np.ndarray                 # (S, 3) centre in the parent joint's frame
+    radii: np.ndarray                 # (S,)
+    buffer: float
+    pair_i: np.ndarray                # (P,)
+    pair_j: np.ndarray                # (P,)
+    pair_limit: np.ndarray            # (P,) r_i + r_j + buffer
+    pair_code: np.ndarray             # (P,) index into body_pairs
+    body_pairs: tuple[tuple[str, str], ...]
+    #: per sphere: whether its body moves (is not fixed to the world)
+    moving: np.ndarray
+    #: (joint, first sphere, end) slices of spheres grouped by joint, for the FK
+    _slices: tuple[tuple[int, int, int], ...]
+
+    @property
+    def size(self) -> int:
+        return len(self.names)
+
+    @classmethod
+    def from_settings(cls, model: RobotModel, settings: SelfCollisionSettings,
+                      path: Path | None = None) -> SphereModel:
+        where0 = f"{path or model.urdf.path}: [[self_collision.spheres]]"
+        joint_of_link = {}
+        for j, link in enumerate(body_names(model)):
+            joint_of_link[link] = j
+        for f in model.pin.frames:  # links merged into a joint by fixed joints
+            joint_of_link.setdefault(f.name, int(f.parentJoint))
+        rows: list[tuple[str, str, int, np.ndarray, float]] = []
+        for k, spec in enumerate(settings.spheres):
+            where = f"{where0} #{k + 1} ({spec.name})"
+            if spec.geometry is not None:
+                prim = find_primitive(model, spec.geometry, where)
+                centres, radius = cover(prim, spec.radius, settings.clearance, spec.single,
+                                        where)
+                link, joint = prim.link, prim.joint
+            else:
+                assert spec.link is not None and spec.radius is not None
+                if spec.link not in joint_of_link:
+                    raise ConfigError(f"{where}: {model.urdf.path} has no link '{spec.link}'")
+                link, joint = spec.link, joint_of_link[spec.link]
+                centres, radius = np.array(spec.centres, dtype=float), spec.radius
+            for i, c in enumerate(centres):
+                rows.append((f"{spec.name}[{i}]", link, joint, c, radius))
+        rows.sort(key=lambda r: r[2])  # group by joint for contiguous slices (stable)
+        joints = np.array([r[2] for r in rows], dtype=int)
+        bodies = body_names(model)
+        ignore = set()
+        for a, b in settings.ignore:
+            for name in (a, b):
+                if name not in joint_of_link:
+                    raise ConfigError(f"{path or model.urdf.path}: [self_collision] ignore "
+                                      f"names link '{name}', which the URDF does not have")
+            ignore.add(frozenset((joint_of_link[a], joint_of_link[b])))
+        pair_i, pair_j, code = [], [], []
+        body_pairs: list[tuple[int, int]] = []
+        for i in range(len(rows)):
+            for j in range(i + 1, len(rows)):
+                a, b = int(joints[i]), int(joints[j])
+                if neighbours(model, a, b) or frozenset((a, b)) in ignore:
+                    continue
+                key = (min(a, b), max(a, b))
+                if key not in body_pairs:
+                    body_pairs.append(key)
+                pair_i.append(i)
+                pair_j.append(j)
+                code.append(body_pairs.index(key))
+        radii = np.array([r[4] for r in rows])
+        pi, pj = np.array(pair_i, dtype=int), np.array(pair_j, dtype=int)
+        slices = []
+        for j in sorted(set(joints.tolist())):
+            idx = np.flatnonzero(joints == j)
+            slices.append((int(j), int(idx[0]), int(idx[-1]) + 1))
+        arrays = dict(joints=joints, local=np.array([r[3] for r in rows]).reshape(-1, 3),
+                      radii=radii, pair_i=pi, pair_j=pj,
+                      pair_limit=radii[pi] + radii[pj] + settings.buffer,
+                      pair_code=np.array(code, dtype=int), moving=joints != 0)
+        for arr in arrays.values():
+            arr.setflags(write=False)
+        return cls(names=tuple(r[0] for r in rows), links=tuple(r[1] for r in rows),
+                   buffer=settings.buffer,
+                   body_pairs=tuple((bodies[a], bodies[b]) for a, b in body_pairs),
+                   _slices=tuple(slices), **arrays)
+
+    # -- evaluation ------------------------------------------------------------------
+    def world_centres(self, R: np.ndarray, p: np.ndarray, out: np.ndarray | None = None
+                      ) -> np.ndarray:
+        """Sphere centres (N, S, 3) from joint placements R (N, nj, 3, 3), p (N, nj, 3)."""
+        n = R.shape[0]
+        if out is None:
+            out = np.empty((n, self.size, 3))
+        for joint, start, stop in self._slices:
+            rotated = R[:, joint].reshape(3 * n, 3) @ self.local[start:stop].T   # (3N, k)
+            out[:, start:stop] = p[:, joint, None, :] + rotated.reshape(n, 3, -1).transpose(
+                0, 2, 1)
+        return out
+
+    def pair_margins(self, centres: np.ndarray) -> np.ndarray:
+        """Signed margins (..., P) of every checked pair: |c_i - c_j| - r_i - r_j - buffer."""
+        d = centres[..., self.pair_i, :] - centres[..., self.pair_j, :]
+        return np.sqrt(np.einsum("...k,...k->...", d, d)) - self.pair_limit
+
+    def table_margins(self, centres: np.ndarray, z_min: float) -> np.ndarray:
+        """z - r - z_min (..., S) of every sphere (thesis §8.1 applied to the spheres)."""
+        return centres[..., 2] - self.radii - z_min
+
+    def describe(self, pair: int) -> str:
+        """"link_a/name[k] ~ link_b/name[m]" for messages."""
+        i, j = int(self.pair_i[pair]), int(self.pair_j[pair])
+        return f"{self.names[i]} ~ {self.names[j]}"
+
+    def code(self, pair: int) -> str:
+        """The body pair of a sphere pair, e.g. "base_link-link3" (the thesis's code)."""
+        a, b = self.body_pairs[int(self.pair_code[pair])]
+        return f"{a}-{b}"
+
+    def batch_min(self, R: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Smallest pair margin (N,) and the pair giving it (N,), from placements."""
+        n = R.shape[0]
+        best = np.empty(n)
+        which = np.empty(n, dtype=int)
+        buf = np.empty((min(n, CHUNK), self.size, 3))
+        for start in range(0, n, CHUNK):
+            stop = min(n, start + CHUNK)
+            c = self.world_centres(R[start:stop], p[start:stop], buf[: stop - start])
+            m = self.pair_margins(c)
+            which[start:stop] = np.argmin(m, axis=1)
+            best[start:stop] = np.take_along_axis(m, which[start:stop, None], 1)[:, 0]
+        return best, which
