@@ -158,12 +158,15 @@ class RobotModel:
         return bool(np.all(q >= self.lower - tol) and np.all(q <= self.upper + tol))
 
     def to_pinocchio(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """Pinocchio's configuration vector for ``q`` (cos/sin for continuous joints)."""
+        """Pinocchio's configuration vector for ``q`` (cos/sin for continuous joints).
+
+        Without continuous joints that is ``q`` itself (no copy); otherwise it is written
+        into ``out`` (allocated if None).
+        """
+        if self.pin.nq == self.nv:
+            return q
         if out is None:
             out = np.empty(self.pin.nq)
-        if self.pin.nq == self.nv:
-            out[:] = q
-            return out
         for k, (i, unbounded) in enumerate(zip(self._q_index, self._unbounded, strict=True)):
             if unbounded:
                 out[i], out[i + 1] = np.cos(q[k]), np.sin(q[k])
@@ -211,8 +214,7 @@ class Workspace:
 # -- algorithms: functions of (model, workspace, ...) ---------------------------------------
 def forward(model: RobotModel, ws: Workspace, q: np.ndarray) -> None:
     """Joint and frame placements for ``q`` into ``ws`` (``q`` is trusted: see check_q)."""
-    model.to_pinocchio(q, ws.q_pin)
-    pin.framesForwardKinematics(model.pin, ws.data, ws.q_pin)
+    pin.framesForwardKinematics(model.pin, ws.data, model.to_pinocchio(q, ws.q_pin))
 
 
 def frame_pose(model: RobotModel, ws: Workspace, frame: int) -> np.ndarray:
@@ -233,8 +235,8 @@ def frame_jacobian(model: RobotModel, ws: Workspace, q: np.ndarray, frame: int,
     of the frame origin in world axes, i.e. the Jacobian of the position (eq. 4.19 for the
     Schunk arm). Also updates the placements in ``ws`` for ``q``.
     """
-    model.to_pinocchio(q, ws.q_pin)
-    return pin.computeFrameJacobian(model.pin, ws.data, ws.q_pin, frame, reference)
+    return pin.computeFrameJacobian(model.pin, ws.data, model.to_pinocchio(q, ws.q_pin), frame,
+                                    reference)
 
 
 def position_jacobian(model: RobotModel, ws: Workspace, q: np.ndarray, frame: int) -> np.ndarray:

@@ -60,6 +60,9 @@ class SphereModel:
     moving: np.ndarray
     #: (joint, first sphere, end) slices of spheres grouped by joint, for the FK
     _slices: tuple[tuple[int, int, int], ...]
+    #: (P, S) matrix with +1 at (k, pair_i[k]) and -1 at (k, pair_j[k]): D @ C gives every
+    #: pair's centre difference in one matrix product
+    difference: np.ndarray
 
     @property
     def size(self) -> int:
@@ -119,7 +122,11 @@ class SphereModel:
         for j in sorted(set(joints.tolist())):
             idx = np.flatnonzero(joints == j)
             slices.append((int(j), int(idx[0]), int(idx[-1]) + 1))
+        difference = np.zeros((len(pi), len(rows)))
+        difference[np.arange(len(pi)), pi] = 1.0
+        difference[np.arange(len(pi)), pj] = -1.0
         arrays = dict(joints=joints, local=np.array([r[3] for r in rows]).reshape(-1, 3),
+                      difference=difference,
                       radii=radii, pair_i=pi, pair_j=pj,
                       pair_limit=radii[pi] + radii[pj] + settings.buffer,
                       pair_code=np.array(code, dtype=int), moving=joints != 0)
@@ -148,6 +155,13 @@ class SphereModel:
         d = centres[..., self.pair_i, :] - centres[..., self.pair_j, :]
         return np.sqrt(np.einsum("...k,...k->...", d, d)) - self.pair_limit
 
+    def _chunk_margins(self, centres: np.ndarray) -> np.ndarray:
+        """Pair margins (n, P) of a chunk of centres (n, S, 3), as one matrix product."""
+        n = centres.shape[0]
+        diff = (self.difference @ centres.transpose(1, 0, 2).reshape(self.size, 3 * n)
+                ).reshape(-1, n, 3)
+        return np.sqrt(np.einsum("pnk,pnk->np", diff, diff)) - self.pair_limit
+
     def table_margins(self, centres: np.ndarray, z_min: float) -> np.ndarray:
         """z - r - z_min (..., S) of every sphere (thesis §8.1 applied to the spheres)."""
         return centres[..., 2] - self.radii - z_min
@@ -171,7 +185,7 @@ class SphereModel:
         for start in range(0, n, CHUNK):
             stop = min(n, start + CHUNK)
             c = self.world_centres(R[start:stop], p[start:stop], buf[: stop - start])
-            m = self.pair_margins(c)
+            m = self._chunk_margins(c)
             which[start:stop] = np.argmin(m, axis=1)
             best[start:stop] = np.take_along_axis(m, which[start:stop, None], 1)[:, 0]
         return best, which

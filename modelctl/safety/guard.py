@@ -1,0 +1,174 @@
+"""The safety guard: every command passes it, nothing unchecked leaves it.
+
+``guard.filter(q_prev, q_cmd, dt)`` takes the previous safe configuration, the commanded
+one and the cycle time, and returns the configuration to send and a :class:`Verdict`:
+
+- bad input (NaN, infinite, wrong size, non-positive dt): q_prev is held;
+- a command that satisfies every rule (checked exactly: FK, spheres, table, limits,
+  velocity) is sent as is;
+- otherwise, without the QP layer, q_prev is held and the verdict names the rule (and
+  for self-collision the sphere pair); with it, the command is projected onto the rules
+  linearised around q_prev, and the projected configuration is checked exactly again:
+  if it violates anything, or the QP has no solution, q_prev is held and the verdict
+  says why.
+
+The guard is built once from a model and its configuration; each call allocates nothing
+it can reuse (the returned array and the verdict are overwritten by the next call).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from modelctl.config import RobotConfig
+from modelctl.errors import ConfigError, InputError
+from modelctl.model import RobotModel
+from modelctl.safety.projection import Projection
+from modelctl.safety.rules import JointLimits, Rule, SelfCollision, TableTop, VelocityLimits
+from modelctl.safety.settings import GuardSettings, SafetySettings
+from modelctl.safety.spheres import SphereModel
+from modelctl.safety.state import SafetyState
+from modelctl.safety.verdict import Status, Verdict
+
+
+def _finite(x: np.ndarray) -> bool:
+    """All entries finite (fast path: the dot product is finite for any |x| < 1e154)."""
+    return math.isfinite(x @ x) or bool(np.all(np.isfinite(x)))
+
+
+class SafetyGuard:
+    def __init__(self, model: RobotModel, rules: Sequence[Rule],
+                 spheres: SphereModel | None = None, point_frames: tuple[int, ...] = (),
+                 guard: GuardSettings | None = None) -> None:
+        self.model = model
+        self.rules = tuple(rules)
+        self.spheres = spheres
+        self.settings = guard or GuardSettings()
+        self.state = SafetyState(model, spheres, point_frames)        # the candidate
+        self.prev = SafetyState(model, spheres, point_frames)         # the QP's base point
+        self._prev_valid = False
+        self.verdict = Verdict(tuple(r.name for r in self.rules))
+        self.out = np.zeros(model.nv)
+        self.projection = (Projection(model.nv, self.rules, self.settings, model.joint_names)
+                           if self.settings.qp else None)
+
+    @classmethod
+    def from_config(cls, model: RobotModel, config: RobotConfig, qp: bool | None = None,
+                    solver: str | None = None) -> SafetyGuard:
+        """The guard of the configuration beside the URDF (``qp``/``solver`` override it)."""
+        safety: SafetySettings = config.safety or SafetySettings()
+        where = config.path or model.urdf.path
+        spheres = (SphereModel.from_settings(model, safety.self_collision, config.path)
+                   if safety.self_collision else None)
+        try:
+            rules: list[Rule] = [JointLimits(model, safety.limits.margin),
+                                 VelocityLimits(model, safety.limits.velocity_scale)]
+        except ValueError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
+        points: tuple[int, ...] = ()
+        if safety.table is not None:
+            names = safety.table.points
+            points = tuple(model.frame_id(n) for n in names)
+            rules.append(TableTop(safety.table.z_min, spheres, names))
+        if spheres is not None:
+            rules.append(SelfCollision(spheres, safety.guard.pairs_in_qp))
+        settings = safety.guard
+        if qp is not None or solver is not None:
+            settings = GuardSettings(qp=settings.qp if qp is None else qp,
+                                     solver=solver or settings.solver,
+                                     weights=settings.weights, tighten=settings.tighten,
+                                     pairs_in_qp=settings.pairs_in_qp,
+                                     tolerance=settings.tolerance)
+        return cls(model, rules, spheres, points, settings)
+
+    # -- checks -----------------------------------------------------------------------
+    def _margins(self, state: SafetyState, margins: np.ndarray) -> int:
+        """Fill every rule's margin; return the index of the first violated rule, or -1."""
+        first = -1
+        for k, rule in enumerate(self.rules):
+            margins[k] = rule.margin(state)
+            if first < 0 and not margins[k] >= 0.0:
+                first = k
+        return first
+
+    def _decide(self, state: SafetyState, k: int, status: Status | None = None) -> None:
+        rule = self.rules[k]
+        v = self.verdict
+        v.status = status or rule.status
+        v.rule, v.detail, v.pair = rule.name, rule.detail(state), rule.pair(state)
+
+    def check(self, q_prev: np.ndarray, q: np.ndarray, dt: float) -> Verdict:
+        """Margins of ``q`` reached from ``q_prev`` in ``dt`` (no decision is sent)."""
+        self.filter(q_prev, q, dt)
+        return self.verdict
+
+    def filter(self, q_prev: np.ndarray, q_cmd: object, dt: float
+               ) -> tuple[np.ndarray, Verdict]:
+        """The configuration to send for ``q_cmd`` and the verdict (see module docstring)."""
+        nv = self.model.nv
+        q_prev = np.asarray(q_prev, dtype=float)
+        if q_prev.shape != (nv,) or not _finite(q_prev):
+            raise InputError(f"the previous safe configuration must be {nv} finite joint "
+                             f"values, got {q_prev.tolist()}")
+        v = self.verdict
+        v.reset()
+        self.out[:] = q_prev
+        try:
+            cmd = np.asarray(q_cmd, dtype=float)
+        except (TypeError, ValueError):
+            cmd = None
+        if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
+            v.status, v.detail = Status.HELD_BAD_INPUT, f"cycle time dt = {dt!r} s"
+            return self.out, v
+        if cmd is None or cmd.shape != (nv,):
+            shape = "not numbers" if cmd is None else f"shape {cmd.shape}"
+            v.status, v.detail = Status.HELD_BAD_INPUT, f"command is {shape}, needs ({nv},)"
+            return self.out, v
+        if not _finite(cmd):
+            v.status, v.detail = Status.HELD_BAD_INPUT, "command has NaN or infinite values"
+            return self.out, v
+
+        first = self._margins(self.state.evaluate(cmd, q_prev, dt), v.margins)
+        if first < 0:
+            v.status = Status.ACCEPTED
+            self.out[:] = cmd
+            self._remember(self.state)
+            return self.out, v
+        if self.projection is None:
+            self._decide(self.state, first)
+            return self.out, v
+
+        prev = self._prev_state(q_prev, dt)
+        dq = self.projection.step(prev, cmd)
+        if dq is None:
+            self._decide(self.state, first, Status.HELD_INFEASIBLE)
+            v.detail = f"{self.projection.failure} (command: {v.detail})"
+            return self.out, v
+        candidate = q_prev + dq
+        first = self._margins(self.state.evaluate(candidate, q_prev, dt), v.margins)
+        if first >= 0:
+            self._decide(self.state, first, Status.HELD_UNSAFE_SOLUTION)
+            return self.out, v
+        v.status = Status.PROJECTED
+        self.out[:] = candidate
+        self._remember(self.state)
+        return self.out, v
+
+    # -- the QP's linearisation point -----------------------------------------------------
+    def _remember(self, state: SafetyState) -> None:
+        """Keep the state just sent: it is the next cycle's q_prev."""
+        if self.projection is None:
+            return
+        self.prev, self.state = state, self.prev
+        self._prev_valid = True
+
+    def _prev_state(self, q_prev: np.ndarray, dt: float) -> SafetyState:
+        if not (self._prev_valid and np.array_equal(self.prev.q, q_prev)):
+            self.prev.evaluate(q_prev, q_prev, dt)
+            self._prev_valid = True
+        self.prev.q_prev[:] = q_prev
+        self.prev.dt = dt
+        return self.prev

@@ -1,0 +1,115 @@
+"""What the rules need to know about one configuration, computed once per candidate.
+
+:class:`SafetyState` runs the forward kinematics of one configuration (Pinocchio), reads
+the placements of the joints that carry spheres or table points, and derives the sphere
+centres, the sphere-pair margins and the table points' positions; Jacobians (for the QP)
+are computed only when asked. All buffers are allocated once; :meth:`evaluate` writes
+into them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from modelctl.model import LOCAL_WORLD_ALIGNED, RobotModel, Workspace
+from modelctl.safety.spheres import SphereModel
+
+
+class SafetyState:
+    """Kinematic quantities of one configuration ``q`` (and the step from ``q_prev``).
+
+    ``points`` holds the sphere centres (first ``n_spheres`` rows, ``centres``) followed
+    by the table points (``table_points``), all in world coordinates.
+    """
+
+    def __init__(self, model: RobotModel, spheres: SphereModel | None,
+                 point_frames: tuple[int, ...] = ()) -> None:
+        self.model = model
+        self.spheres = spheres
+        self.ws: Workspace = model.workspace()
+        nv, nj = model.nv, model.pin.njoints
+        self.q = np.zeros(nv)
+        self.q_prev = np.zeros(nv)
+        self.dt = 0.0
+        frames = [model.pin.frames[f] for f in point_frames]
+        s_joints = spheres.joints if spheres is not None else np.zeros(0, dtype=int)
+        s_local = spheres.local if spheres is not None else np.zeros((0, 3))
+        self.n_spheres = len(s_joints)
+        #: parent joint and homogeneous local position of every point (spheres, then frames)
+        self.point_joints = np.concatenate(
+            [s_joints, np.array([int(f.parentJoint) for f in frames], dtype=int)])
+        local = np.vstack([s_local, np.array([f.placement.translation for f in frames]
+                                             ).reshape(-1, 3)])
+        self.point_local = np.hstack([local, np.ones((len(local), 1))])
+        self._joints = tuple(sorted(j for j in set(self.point_joints.tolist()) if j > 0))
+        self.H = np.zeros((nj, 4, 4))
+        self.H[:] = np.eye(4)
+        # Every point is L_k . (3x4 placement of its joint): with the placements stacked as
+        # Ht (4 nj, 3), all points are one product S @ Ht, S (K, 4 nj) holding L_k in the
+        # columns of its joint; the pair differences are (D S) @ Ht with D of SphereModel.
+        k = len(local)
+        self._select = np.zeros((k, 4 * nj))
+        for row, (j, lk) in enumerate(zip(self.point_joints, self.point_local, strict=True)):
+            self._select[row, 4 * j: 4 * j + 4] = lk
+        self._Ht = np.zeros((4 * nj, 3))
+        self.points = np.zeros((k, 3))
+        self.centres = self.points[: self.n_spheres]
+        self.table_points = self.points[self.n_spheres:]
+        n_pairs = 0 if spheres is None else len(spheres.pair_i)
+        self._pair_select = (spheres.difference @ self._select[: self.n_spheres]
+                             if spheres is not None else np.zeros((0, 4 * nj)))
+        self.pair_margins = np.zeros(n_pairs)
+        self._diff = np.zeros((n_pairs, 3))
+        self._jacobians_ready = False
+        self.joint_jacobians = np.zeros((nj, 6, nv))
+        self.point_jacobians = np.zeros((len(local), 3, nv))
+        self.sphere_jacobians = self.point_jacobians[: self.n_spheres]
+        self.table_jacobians = self.point_jacobians[self.n_spheres:]
+
+    def evaluate(self, q: np.ndarray, q_prev: np.ndarray, dt: float) -> SafetyState:
+        """Evaluate configuration ``q`` reached from ``q_prev`` in ``dt`` (trusted inputs)."""
+        self.q[:] = q
+        self.q_prev[:] = q_prev
+        self.dt = dt
+        q_pin = self.model.to_pinocchio(self.q, self.ws.q_pin)
+        pin.forwardKinematics(self.model.pin, self.ws.data, q_pin)
+        oMi, H = self.ws.data.oMi, self.H
+        for j in self._joints:
+            H[j] = oMi[j].homogeneous
+        Ht = self._Ht.reshape(-1, 4, 3)
+        np.copyto(Ht, H[:, :3, :].transpose(0, 2, 1))
+        np.matmul(self._select, self._Ht, out=self.points)
+        if self.spheres is not None and len(self.pair_margins):
+            # |c_i - c_j| - r_i - r_j - buffer for every checked pair
+            diff, d = self._diff, self.pair_margins
+            np.matmul(self._pair_select, self._Ht, out=diff)
+            np.einsum("ij,ij->i", diff, diff, out=d)
+            np.sqrt(d, out=d)
+            np.subtract(d, self.spheres.pair_limit, out=d)
+        self._jacobians_ready = False
+        return self
+
+    def ensure_jacobians(self) -> None:
+        """Position Jacobians (3, nv) of every sphere centre and table point (world axes).
+
+        For a point c on joint j: J_c = J_v(j) - [c - p_j]x J_w(j), from the joint's
+        LOCAL_WORLD_ALIGNED Jacobian.
+        """
+        if self._jacobians_ready:
+            return
+        model, data = self.model.pin, self.ws.data
+        pin.computeJointJacobians(model, data, self.ws.q_pin)
+        for j in self._joints:
+            self.joint_jacobians[j] = pin.getJointJacobian(model, data, j, LOCAL_WORLD_ALIGNED)
+        joints = self.point_joints
+        Jj = self.joint_jacobians[joints]                    # (K, 6, nv)
+        r = self.points - self.H[joints, :3, 3]              # (K, 3)
+        w = Jj[:, 3:, :]                                     # angular rows (K, 3, nv)
+        out = self.point_jacobians
+        out[:] = Jj[:, :3, :]
+        # w x r for every column: (w_y r_z - w_z r_y, w_z r_x - w_x r_z, w_x r_y - w_y r_x)
+        out[:, 0] += w[:, 1] * r[:, 2, None] - w[:, 2] * r[:, 1, None]
+        out[:, 1] += w[:, 2] * r[:, 0, None] - w[:, 0] * r[:, 2, None]
+        out[:, 2] += w[:, 0] * r[:, 1, None] - w[:, 1] * r[:, 0, None]
+        self._jacobians_ready = True
