@@ -1,0 +1,346 @@
+"""``PowerCubeArm``: the control loop's Arm seam over the PowerCube driver.
+
+The loop (a later issue) uses only: :meth:`PowerCubeArm.start`, :meth:`~PowerCubeArm.read`,
+:meth:`~PowerCubeArm.send`, :meth:`~PowerCubeArm.halt`, :attr:`~PowerCubeArm.gripper`
+(with :meth:`Gripper.cut`) and :meth:`~PowerCubeArm.close`. Defaults are the thesis's arm:
+joints 1–5 (PRL-100, PRL-100, PRL-80, PRL-80, PRL-60), gripper 6, ``"ESD:2,1000"``
+(thesis Appendix 1), host limits from device-facts §6.1.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import can
+import numpy as np
+
+from . import protocol as p
+from .driver import CyclicStep, DriverOptions, Limits, PowerCube
+from .errors import CommandError, NeedsPowerCycle, PowerCubeError
+from .initstring import bus_config
+
+log = logging.getLogger(__name__)
+
+#: Host limits of the thesis's arm, device-facts §6.1 (J1 … J5), with the 0.01 rad margin
+#: inside the hard limits that §6.1 suggests.
+THESIS_JOINT_LIMITS: tuple[Limits, ...] = (
+    Limits(-3.1316, 3.1316, 0.42, 1.66),
+    Limits(-1.96, 1.96, 0.42, 1.66),
+    Limits(-1.96, 1.96, 0.44, 1.745),
+    Limits(-1.96, 1.96, 0.44, 1.745),
+    Limits(-3.1316, 3.1316, 0.44, 1.745),
+)
+#: Gripper: total opening 1.0 … 60.0 mm (thesis Appendix 1), 0.082 m/s opening speed
+#: (2 × 0.041 m/s per finger) and 0.2 m/s² (device-facts §2).
+THESIS_GRIPPER_LIMITS = Limits(0.001, 0.060, 0.082, 0.2)
+
+
+@dataclass(frozen=True)
+class ArmConfig:
+    """How :class:`PowerCubeArm` opens and prepares the arm. ``init`` is a vendor init
+    string or a python-can configuration (protocol reference §7). ``sync_motion``: set
+    SYNC_MOTION on the joints as thesis Appendix 1 does (True), clear it (False), or leave
+    it as read (None). ``rate_hz`` is the loop rate the bus budget is checked against."""
+
+    init: str | Mapping[str, Any] = "ESD:2,1000"
+    joint_ids: tuple[int, ...] = (1, 2, 3, 4, 5)
+    gripper_id: int | None = 6
+    joint_limits: tuple[Limits, ...] = THESIS_JOINT_LIMITS
+    gripper_limits: Limits = THESIS_GRIPPER_LIMITS
+    rate_hz: float = 100.0
+    horizon: float = 0.01
+    max_dt: float = 0.05
+    sync_motion: bool | None = True
+    home_joints: bool = False
+    gripper_vel: float = 0.04
+    gripper_acc: float = 0.2
+    cut_close_m: float = 0.001
+    cut_open_m: float = 0.060
+    reset_retries: int = 3
+    reset_retry_wait: float = 1.5
+    homing_timeout: float = 15.0
+    motion_timeout: float = 30.0
+    esd_channels: Mapping[int, str] | None = None
+    options: DriverOptions = field(default_factory=DriverOptions)
+
+    def __post_init__(self) -> None:
+        if len(self.joint_limits) != len(self.joint_ids):
+            raise CommandError(f"{len(self.joint_ids)} joint ids but {len(self.joint_limits)} "
+                               "joint limits: give one Limits per joint")
+        if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
+            raise CommandError(f"rate_hz {self.rate_hz!r} must be a positive number")
+
+
+@dataclass(frozen=True)
+class ArmState:
+    """Joint positions (rad, shape (n,)), the short state flags of each joint (protocol
+    reference §5.2) and the time (``time.monotonic()``) the replies were complete."""
+
+    t: float
+    q: np.ndarray
+    flags: tuple[p.ShortState, ...]
+
+    @property
+    def ok(self) -> bool:
+        """No joint reports NOT_OK."""
+        return not any(f & p.ShortState.NOT_OK for f in self.flags)
+
+    @property
+    def moving(self) -> bool:
+        """Some joint reports MOTION."""
+        return any(f & p.ShortState.MOTION for f in self.flags)
+
+
+class Gripper:
+    """The linear gripper module: openings in metres, 1.0 … 60.0 mm (thesis Appendix 1),
+    commanded with ``moveRamp`` as the thesis says."""
+
+    def __init__(self, driver: PowerCube, module: int, *, vel: float, acc: float,
+                 close_m: float, open_m: float, motion_timeout: float) -> None:
+        self.driver = driver
+        self.module = module
+        self.vel = vel
+        self.acc = acc
+        self.close_m = driver.check_position(module, close_m)
+        self.open_m = driver.check_position(module, open_m)
+        self.motion_timeout = motion_timeout
+        self._phase: str | None = None
+        self._target = 0.0
+        self._deadline = 0.0
+
+    def position(self) -> float:
+        """Current opening, m."""
+        return self.driver.position(self.module)
+
+    def move(self, opening: float, vel: float | None = None, acc: float | None = None) -> None:
+        """``PCube_moveRamp(pos, vel, acc)`` to ``opening`` m; refused before sending below
+        1.0 mm or above 60.0 mm (:class:`GripperLimitError`)."""
+        self.driver.move_ramp(self.module, opening, vel or self.vel, acc or self.acc)
+        info = self.driver.info.get(self.module)
+        if info is not None and info.sync_motion:
+            self.driver.start_motion_all()
+        self._target = float(opening)
+
+    def wait(self, timeout: float | None = None) -> None:
+        """Wait until the gripper stops moving (thesis Appendix 1's loop)."""
+        self.driver.wait_motion_end([self.module], timeout or self.motion_timeout)
+
+    def cut(self, wait: bool = True) -> None:
+        """Close the cutter and reopen it (thesis §9.1: the blue stylus button). ``wait``:
+        block until done; otherwise start it and let :meth:`poll` (called by
+        :meth:`PowerCubeArm.send` every cycle) advance it."""
+        if wait:
+            self.move(self.close_m)
+            self.wait()
+            self.move(self.open_m)
+            self.wait()
+            return
+        if self._phase is None:
+            self.move(self.close_m)
+            self._phase = "closing"
+            self._deadline = time.monotonic() + self.motion_timeout
+
+    @property
+    def cutting(self) -> bool:
+        """A non-blocking cut is in progress."""
+        return self._phase is not None
+
+    def _arrived(self) -> bool:
+        info = self.driver.info.get(self.module)
+        if info is not None and p.supports_pos_state_dio(info.version):
+            pos, short, _ = self.driver.pos_state_dio(self.module)
+            if short & p.ShortState.NOT_OK:
+                self.driver._check_not_ok(self.module)
+            return not short & p.ShortState.MOTION and abs(pos - self._target) < 5e-4
+        word = self.driver.state(self.module)
+        self.driver._raise_if_fault(self.module, word)
+        return p.motion_finished(word)
+
+    def poll(self) -> None:
+        """Advance a non-blocking cut by one state read."""
+        if self._phase is None:
+            return
+        if not self._arrived():
+            if time.monotonic() > self._deadline:
+                self._phase = None
+                self.driver.halt_all("gripper cut did not finish in time")
+                raise PowerCubeError(f"gripper (module {self.module}) did not finish the cut "
+                                     f"within {self.motion_timeout} s; the arm was halted")
+            return
+        if self._phase == "closing":
+            self.move(self.open_m)
+            self._phase = "opening"
+            self._deadline = time.monotonic() + self.motion_timeout
+        else:
+            self._phase = None
+
+
+class PowerCubeArm:
+    """The Arm seam: ``start()``, ``read()``, ``send(q, dt)``, ``halt(reason)``,
+    ``gripper``, ``close()``. Pass ``bus`` to use an already open python-can bus."""
+
+    def __init__(self, config: ArmConfig | None = None, *, bus: can.BusABC | None = None
+                 ) -> None:
+        self.config = config or ArmConfig()
+        self._bus = bus
+        self.driver: PowerCube | None = None
+        self._cyclic: CyclicStep | None = None
+        self._gripper: Gripper | None = None
+        self._use_0x62 = False
+
+    # -- life cycle ------------------------------------------------------------------------
+
+    def start(self) -> None:
+        """Open, reset, read and log limits, home what needs homing, configure (thesis
+        Appendix 1 sequence; protocol reference §10)."""
+        c = self.config
+        ids = list(c.joint_ids) + ([c.gripper_id] if c.gripper_id is not None else [])
+        host = dict(zip(c.joint_ids, c.joint_limits, strict=True))
+        if c.gripper_id is not None:
+            host[c.gripper_id] = c.gripper_limits
+        grippers = {c.gripper_id} if c.gripper_id is not None else set()
+        if self._bus is not None:
+            drv = PowerCube(self._bus, ids, options=c.options, host_limits=host,
+                            gripper_ids=grippers,
+                            bitrate=_bitrate_of(c.init))
+        else:
+            drv = PowerCube.open(c.init, ids, options=c.options, host_limits=host,
+                                 gripper_ids=grippers, esd_channels=c.esd_channels)
+        self.driver = drv
+        try:
+            drv.rate_warning(c.rate_hz, len(c.joint_ids))
+            self._reset_with_retries()
+            if c.gripper_id is not None and drv.home_if_needed(c.gripper_id, c.homing_timeout):
+                drv.reset(c.gripper_id)  # thesis Appendix 1: reset the gripper after homing
+            for j in c.joint_ids:
+                if c.home_joints:
+                    drv.home_if_needed(j, c.homing_timeout)
+                elif not drv.state(j) & p.State.HOME:
+                    log.warning("joint module %d reports HOME clear; PRL modules are not homed "
+                                "(reference §9.1): set home_joints=True if this one needs it", j)
+            if c.sync_motion is not None:
+                for j in c.joint_ids:
+                    drv.set_sync_motion(j, c.sync_motion)
+            self._use_0x62 = all(p.supports_pos_state_dio(drv.info[j].version)
+                                 for j in c.joint_ids)
+            self._cyclic = drv.cyclic(c.joint_ids, horizon=c.horizon, max_dt=c.max_dt)
+            self._cyclic.prime()
+            if c.gripper_id is not None:
+                self._gripper = Gripper(drv, c.gripper_id, vel=c.gripper_vel, acc=c.gripper_acc,
+                                        close_m=c.cut_close_m, open_m=c.cut_open_m,
+                                        motion_timeout=c.motion_timeout)
+        except BaseException:
+            drv.close()
+            self.driver = None
+            raise
+
+    def _reset_with_retries(self) -> None:
+        """RESET every module, retried as the IPA driver does (3×, 1.5 s apart, reference
+        §9.3); power-cycle faults are reported at once."""
+        drv = self._drv
+        for attempt in range(1, self.config.reset_retries + 1):
+            try:
+                drv.recover()
+                return
+            except NeedsPowerCycle:
+                raise
+            except PowerCubeError as exc:
+                if attempt == self.config.reset_retries:
+                    raise
+                log.warning("reset attempt %d failed (%s); retrying in %.1f s", attempt, exc,
+                            self.config.reset_retry_wait)
+                time.sleep(self.config.reset_retry_wait)
+
+    def close(self) -> None:
+        """Release the bus. Streamed steps end by themselves within one step time."""
+        if self.driver is not None:
+            self.driver.close()
+
+    def __enter__(self) -> PowerCubeArm:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- the loop's calls ------------------------------------------------------------------
+
+    @property
+    def _drv(self) -> PowerCube:
+        if self.driver is None:
+            raise PowerCubeError("the arm is not started: call start() first")
+        return self.driver
+
+    @property
+    def joint_ids(self) -> tuple[int, ...]:
+        return self.config.joint_ids
+
+    @property
+    def gripper(self) -> Gripper:
+        """The gripper (``cut()``, ``move()``); error if the arm has none."""
+        if self._gripper is None:
+            raise PowerCubeError("this arm has no gripper (gripper_id is None) or is not started")
+        return self._gripper
+
+    def read(self) -> ArmState:
+        """Joint positions and short states now (GET 0x62 per joint where the firmware has
+        it, else 0x3C and 0x27)."""
+        drv = self._drv
+        ids = self.config.joint_ids
+        if self._use_0x62:
+            values = drv.get_params([(j, p.Param.ACT_FPOSSTATEDIO) for j in ids])
+            q = np.array([v[0] for v in values])
+            flags = tuple(p.ShortState(v[1]) for v in values)
+        else:
+            q = np.array(drv.get_params([(j, p.Param.ACT_FPOS) for j in ids]), dtype=float)
+            words = drv.states(ids)
+            flags = tuple(p.ShortState(p.state_to_short(int(w))) for w in words)
+        return ArmState(time.monotonic(), q, flags)
+
+    def send(self, q: np.ndarray, dt: float) -> ArmState:
+        """One cycle: an extended step command per joint (step time ``dt + horizon``) and
+        the start broadcast; returns the state decoded from the ACKs (positions before this
+        step). Refused input and every fault halt the arm and raise."""
+        cyc = self._cyclic
+        if cyc is None:
+            raise PowerCubeError("the arm is not started: call start() first")
+        cyc.send(q, dt)
+        if self._gripper is not None and self._gripper.cutting:
+            self._gripper.poll()
+        return ArmState(cyc.timestamp, cyc.position.copy(),
+                        tuple(p.ShortState(int(s)) for s in cyc.short_state))
+
+    def halt(self, reason: str) -> None:
+        """Halt every module now (HALT broadcast) and refuse motion until :meth:`recover`."""
+        self._drv.halt_all(reason)
+
+    def recover(self) -> None:
+        """Reset the modules after a halt or fault (raises if a power cycle is needed)."""
+        self._drv.recover()
+
+    def move_joints(self, q: np.ndarray, *, timeout: float | None = None) -> None:
+        """Synchronised point-to-point ramp move of all joints (thesis Appendix 1: movePos
+        per module, startMotionAll, wait until the modules stop moving)."""
+        drv = self._drv
+        q = np.asarray(q, dtype=float)
+        if q.shape != (len(self.config.joint_ids),):
+            raise CommandError(f"move_joints needs {len(self.config.joint_ids)} values, got "
+                               f"shape {q.shape}")
+        for j, v in zip(self.config.joint_ids, q, strict=True):
+            drv.check_position(j, float(v))
+        for j, v in zip(self.config.joint_ids, q, strict=True):
+            drv.move_pos(j, float(v))
+        drv.start_motion_all()
+        drv.wait_motion_end(list(self.config.joint_ids), timeout or self.config.motion_timeout)
+
+
+def _bitrate_of(init: str | Mapping[str, Any]) -> int | None:
+    try:
+        return bus_config(init).bitrate
+    except PowerCubeError:
+        return None
