@@ -143,7 +143,7 @@ class DriverStats:
     requests: int = 0
     retries: int = 0
     unexpected: int = 0
-    duplicates: int = 0
+    late: int = 0
     state_frames: int = 0
     error_frames: int = 0
     clamped: int = 0
@@ -203,7 +203,6 @@ class PowerCube:
         self._owns_bus = owns_bus
         self._lock = threading.RLock()
         self._halted: str | None = None
-        self._extra: dict[int, tuple[int, float]] = {}
         self._last_retry: dict[int, float] = {}
         self._epoch = 0
         self._ack_ids = {p.ID_ACK + m: m for m in ids}
@@ -320,9 +319,8 @@ class PowerCube:
         raise exc
 
     def _note_retry(self, module: int, what: str) -> None:
-        """Book-keeping of one resend: it may produce one duplicate reply (the original one,
-        late), which is then dropped; a second resend to the same module within
-        ``options.retry_window`` is a fault (replies persistently late or lost)."""
+        """A second timeout on the same module within ``options.retry_window`` is a fault:
+        its replies are persistently late or lost."""
         now = time.monotonic()
         last = self._last_retry.get(module)
         if last is not None and now - last < self.options.retry_window:
@@ -331,8 +329,6 @@ class PowerCube:
                 f"{self.options.retry_window:g} s: its replies are persistently late or lost; "
                 "check the bus load and the module, then call recover()", module, what))
         self._last_retry[module] = now
-        count, _ = self._extra.get(module, (0, 0.0))
-        self._extra[module] = (count + 1, now + self.options.retry_window)
         self.stats.retries += 1
 
     def _frame_problem(self, msg: can.Message, waiting_for: str) -> None:
@@ -356,13 +352,6 @@ class PowerCube:
         module = self._ack_ids.get(arb)
         if module is None:
             return  # another node's traffic
-        count, until = self._extra.get(module, (0, 0.0))
-        if count > 0 and time.monotonic() < until:
-            self._extra[module] = (count - 1, until)
-            self.stats.duplicates += 1
-            log.info("module %d: dropped the duplicate reply %s that a retry produced", module,
-                     bytes(msg.data).hex(" "))
-            return
         self.stats.unexpected += 1
         text = (f"module {module} sent an unexpected frame {bytes(msg.data).hex(' ') or '(empty)'} "
                 f"while {waiting_for}")
@@ -410,31 +399,12 @@ class PowerCube:
             for item in order:
                 self._send(item.msg, f"{p.describe_request(item.request)} to module {item.module}")
                 self.stats.requests += 1
-            attempts = 1
-            timeout = self.options.timeout
-            deadline = time.monotonic() + timeout
+            deadline = time.monotonic() + self.options.timeout
             while pending:
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
-                    if attempts <= self.options.retries:
-                        attempts += 1
-                        for item in pending.values():
-                            what = p.describe_request(item.request)
-                            log.warning("module %d: no reply to %s within %.0f ms, resending",
-                                        item.module, what, timeout * 1e3)
-                            self._note_retry(item.module, what)
-                            self._send(item.msg, what)
-                        deadline = time.monotonic() + timeout
-                        continue
-                    item = next(iter(pending.values()))
-                    what = p.describe_request(item.request)
-                    self._fail(ReplyTimeout(
-                        f"module {item.module} did not answer {what} on "
-                        f"0x{item.msg.arbitration_id:03X} within {timeout * 1e3:.0f} ms "
-                        f"({attempts - 1} retr{'y' if attempts == 2 else 'ies'}): check its power, "
-                        "id and the bit rate (a module with SCHUNK Motion firmware uses other "
-                        "ids, reference §9.10); call recover() once it answers",
-                        item.module, what))
+                    self._resync_and_retry(list(pending.values()))
+                    break
                 try:
                     msg = self.bus.recv(remaining)
                 except (can.CanError, OSError) as exc:
@@ -453,6 +423,79 @@ class PowerCube:
                     for i in pending.values())
                 self._frame_problem(msg, f"waiting for {outstanding}")
             return [item.reply for item in order]  # type: ignore[misc]
+
+    def _resync_and_retry(self, items: list[_Pending]) -> None:
+        """Timeout path of every exchange: the one retry, made safe without sequence numbers.
+
+        A plain resend would leave it open whether a later reply answers the first or the
+        second request (reference §6.1). So each module that did not answer first gets a
+        marker request (GET ACT_STATE, or GET DEF_VERSION when the request itself reads the
+        state). A module answers in order, so a reply to the original request that arrives
+        before the marker's reply is that request's late answer (accepted, counted as late);
+        once the marker's reply is in, nothing older can follow, and a request still without
+        answer is resent once. A missing marker or retry reply raises
+        :class:`ReplyTimeout`; a second timeout on the same module within
+        ``options.retry_window`` raises :class:`LateReply`. Either halts the arm.
+        """
+        timeout = self.options.timeout
+        by_module: dict[int, tuple[_Pending, bytes, list[str]]] = {}
+        for item in items:
+            what = p.describe_request(item.request)
+            log.warning("module %d: no reply to %s within %.0f ms; resynchronising and "
+                        "retrying once", item.module, what, timeout * 1e3)
+            self._note_retry(item.module, what)
+            par = p.Param.DEF_VERSION if item.request[:2] == bytes(
+                (p.Cmd.GET_PARAM, p.Param.ACT_STATE)) else p.Param.ACT_STATE
+            arb, data = p.encode_get_param(item.module, par)
+            self._send(can.Message(arbitration_id=arb, data=data, is_extended_id=False),
+                       f"marker GET 0x{par:02X} to module {item.module}")
+            by_module[item.module] = (item, data, ["marker"])
+        deadline = time.monotonic() + timeout
+        while any(stage[0] != "done" for _, _, stage in by_module.values()):
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                item, _, stage = next(v for v in by_module.values() if v[2][0] != "done")
+                what = p.describe_request(item.request)
+                step = ("the resynchronising GET that followed it" if stage[0] == "marker"
+                        else "its resent copy")
+                self._fail(ReplyTimeout(
+                    f"module {item.module} did not answer {what} on "
+                    f"0x{item.msg.arbitration_id:03X} nor {step} within {timeout * 1e3:.0f} ms "
+                    "each: check its power, id and the bit rate (a module with SCHUNK Motion "
+                    "firmware uses other ids, reference §9.10); the arm was halted, call "
+                    "recover() once it answers", item.module, what))
+            try:
+                msg = self.bus.recv(remaining)
+            except (can.CanError, OSError) as exc:
+                self._fail(BusError(f"receiving failed: {exc}"))
+            if msg is None:
+                continue
+            module = self._ack_ids.get(msg.arbitration_id)
+            entry = by_module.get(module) if module is not None else None
+            if entry is not None and not msg.is_error_frame and not msg.is_remote_frame:
+                item, marker, stage = entry
+                if stage[0] != "done" and item.reply is None and p.matches(item.request,
+                                                                           msg.data):
+                    item.reply = bytes(msg.data)
+                    if stage[0] == "marker":
+                        self.stats.late += 1
+                        log.warning("module %d: late reply to %s accepted (it came before "
+                                    "the marker's)", item.module,
+                                    p.describe_request(item.request))
+                    else:
+                        stage[0] = "done"
+                    continue
+                if stage[0] == "marker" and p.matches(marker, msg.data):
+                    if item.reply is not None:
+                        stage[0] = "done"
+                    else:
+                        stage[0] = "retry"
+                        self._send(item.msg, f"{p.describe_request(item.request)} (retry)")
+                        deadline = max(deadline, time.monotonic() + timeout)
+                    continue
+            waiting = ", ".join(f"module {i.module}" for i, _, st in by_module.values()
+                                if st[0] != "done")
+            self._frame_problem(msg, f"resynchronising with {waiting}")
 
     def _request(self, module: int, frame: p.Frame) -> bytes:
         return self._exchange([(self._module(module), frame)])[0]
@@ -1037,38 +1080,39 @@ class CyclicStep:
             drv._send(self._start, "start-motion broadcast")
         self.cycles += 1
 
+    def _accept(self, i: int, d: bytes | bytearray) -> None:
+        drv = self.driver
+        if len(d) < 8:
+            drv._fail(UnexpectedReply(
+                f"module {self.joints[i]}: extended step ACK {bytes(d).hex(' ')} has "
+                f"{len(d)} bytes, not 8", self.joints[i], "MOVE FSTEP_EXT"))
+        pos, short, dio = self._unpack(d, 2)
+        if not math.isfinite(pos):
+            drv._fail(UnexpectedReply(f"module {self.joints[i]} acknowledged with position "
+                                      f"{pos}", self.joints[i], "MOVE FSTEP_EXT"))
+        self.position[i] = pos
+        self.short_state[i] = short
+        self.dio[i] = dio
+        self._got[i] = True
+
     def _collect(self, t_ms: int) -> None:
         drv = self.driver
         got = self._got
         for i in range(self.n):
             got[i] = False
         pending = self.n
-        attempts = 1
-        timeout = drv.options.timeout
-        deadline = time.monotonic() + timeout
+        deadline = time.monotonic() + drv.options.timeout
         recv = drv.bus.recv
         index = self._index
-        unpack = self._unpack
         while pending:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
-                missing = [self.joints[i] for i in range(self.n) if not got[i]]
-                if attempts <= drv.options.retries:
-                    attempts += 1
-                    for i in range(self.n):
-                        if not got[i]:
-                            log.warning("module %d: no ACK to the step command within %.0f ms, "
-                                        "resending", self.joints[i], timeout * 1e3)
-                            drv._note_retry(self.joints[i], "MOVE FSTEP_EXT (0x10)")
-                            drv._send(self._msgs[i], "step command (retry)")
-                    deadline = time.monotonic() + timeout
-                    continue
-                drv._fail(ReplyTimeout(
-                    f"module {missing[0]} did not acknowledge the cyclic step command "
-                    f"(MOVE FSTEP_EXT 0x10) within {timeout * 1e3:.0f} ms after "
-                    f"{attempts - 1} retr{'y' if attempts == 2 else 'ies'} (missing: {missing}); "
-                    "the arm was halted: check the module, then call recover()",
-                    missing[0], "MOVE FSTEP_EXT"))
+                missing = [_Pending(self.joints[i], self._msgs[i], bytes(self._msgs[i].data))
+                           for i in range(self.n) if not got[i]]
+                drv._resync_and_retry(missing)
+                for item in missing:
+                    self._accept(self._index[item.module], item.reply)  # type: ignore[arg-type]
+                break
             try:
                 msg = recv(remaining)
             except (can.CanError, OSError) as exc:
@@ -1081,20 +1125,7 @@ class CyclicStep:
                 d = msg.data
                 if i >= 0 and not got[i] and len(d) >= 2 and d[0] == p.Cmd.SET_MOVE \
                         and d[1] == p.Motion.FSTEP_EXT:
-                    if len(d) < 8:
-                        drv._fail(UnexpectedReply(
-                            f"module {self.joints[i]}: extended step ACK "
-                            f"{bytes(d).hex(' ')} has {len(d)} bytes, not 8", self.joints[i],
-                            "MOVE FSTEP_EXT"))
-                    pos, short, dio = unpack(d, 2)
-                    if not math.isfinite(pos):
-                        drv._fail(UnexpectedReply(
-                            f"module {self.joints[i]} acknowledged with position {pos}",
-                            self.joints[i], "MOVE FSTEP_EXT"))
-                    self.position[i] = pos
-                    self.short_state[i] = short
-                    self.dio[i] = dio
-                    got[i] = True
+                    self._accept(i, d)
                     pending -= 1
                     continue
             drv._frame_problem(msg, "waiting for the step ACKs")

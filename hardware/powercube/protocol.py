@@ -235,7 +235,7 @@ POWER_CYCLE_BITS: Final = (
 #: Bits that mean the module refuses motion (ref §5.1, §9.3).
 FAULT_BITS: Final = (
     State.ERROR | State.HALT | State.POWERFAULT | State.TOW_ERROR | State.COMM_ERROR
-    | State.BEYOND_HARD | State.BEYOND_SOFT | POWER_CYCLE_BITS
+    | State.BEYOND_HARD | State.BEYOND_SOFT | State.POW_VOLT_ERR | POWER_CYCLE_BITS
 )
 
 _STATE_HINTS: Final[dict[State, str]] = {

@@ -320,6 +320,9 @@ class SimModule:
             self.word &= ~(S.INPROGRESS | S.FULLBUFFER)
             self.mode = "vel"
             self.vel_cmd = max(-self.max_vel, min(self.max_vel, value))
+            if self.vel_cmd != 0.0 or self.v != 0.0:
+                self.word |= S.MOTION
+                self.word &= ~S.RAMP_END
         # FCUR and the increment motions are acknowledged but not simulated
 
     def start_motion(self) -> None:

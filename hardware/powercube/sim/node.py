@@ -83,6 +83,7 @@ class SimulatedArm:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._scheduled: list[tuple[float, can.Message]] = []
+        self._last_due: dict[int, float] = {}
         #: Received frames (arbitration id, data), newest last, bounded.
         self.received: collections.deque[tuple[int, bytes]] = collections.deque(maxlen=log_frames)
         self.replies_sent = 0
@@ -170,13 +171,20 @@ class SimulatedArm:
             self.replies_dropped += 1
             return
         msg = can.Message(arbitration_id=p.ID_ACK + module, data=data, is_extended_id=False)
+        now = time.monotonic()
+        due = now
         if f.delay > 0 and (f.delay_count is None or f.delay_count > 0):
             if f.delay_count is not None:
                 f.delay_count -= 1
-            self._scheduled.append((time.monotonic() + f.delay, msg))
-            self._scheduled.sort(key=lambda e: e[0])
+            due = now + f.delay
+        # a module answers in order: a reply never overtakes a delayed earlier one
+        due = max(due, self._last_due.get(module, 0.0))
+        if due <= now:
+            self._send(msg)
             return
-        self._send(msg)
+        self._last_due[module] = due
+        self._scheduled.append((due, msg))
+        self._scheduled.sort(key=lambda e: e[0])
 
     def _send(self, msg: can.Message) -> None:
         try:
