@@ -977,8 +977,9 @@ class CyclicStep:
     ``min(dt, max_dt) + horizon`` (so a lost host stops the arm after at most one step
     time, §9.7), waits for the extended ACKs (position before the step, short state, DIO),
     then broadcasts ``0F``. Targets outside the host limits, NaN, a wrong count or a bad
-    ``dt`` are refused and halt the arm; a step faster than the velocity limit is clamped
-    towards the last measured position. Frames, buffers and lookup tables are built once;
+    ``dt`` are refused and halt the arm; a command further than ``max_vel · dt`` from the
+    previous one is clamped to that distance (counted in ``stats.clamped``). Frames, buffers
+    and lookup tables are built once;
     :attr:`position`, :attr:`short_state` and :attr:`dio` are updated in place.
     """
 
@@ -1025,10 +1026,11 @@ class CyclicStep:
         self._pack = struct.Struct("<fH").pack_into
 
     def prime(self) -> None:
-        """Read the joints' positions (the reference for velocity clamping)."""
+        """Read the joints' positions; they start the commanded trajectory."""
         values = self.driver.get_params([(j, p.Param.ACT_FPOS) for j in self.joints])
         for i, v in enumerate(values):
             self.position[i] = v
+            self._cmd[i] = v
         self._epoch = self.driver._epoch
 
     def _refuse(self, exc: PowerCubeError) -> NoReturn:
@@ -1059,13 +1061,13 @@ class CyclicStep:
         t_ms = round(t * 1000.0)
         if t_ms < 1:
             t_ms = 1
-        # velocity limit: |q - measured| <= vmax * t, towards the last measured position
-        np.multiply(self._vmax, t_ms * 1e-3, out=self._dmax)
-        np.subtract(q, self.position, out=self._delta)
+        # velocity limit on the commanded trajectory: |q - previous command| <= vmax * dt
+        np.multiply(self._vmax, min(dt, self.max_dt), out=self._dmax)
+        np.subtract(q, self._cmd, out=self._delta)
         if (np.abs(self._delta) > self._dmax).any():
             drv.stats.clamped += 1
             np.clip(self._delta, -self._dmax, self._dmax, out=self._delta)
-        np.add(self.position, self._delta, out=self._cmd)
+        np.add(self._cmd, self._delta, out=self._cmd)
         with drv._lock:
             drv._drain()
             pack = self._pack

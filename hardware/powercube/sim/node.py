@@ -137,6 +137,7 @@ class SimulatedArm:
                 for m in self.modules.values():
                     m.advance(now)
                 self._flush()
+                self._handled.notify_all()  # lets wait_for() re-check time-driven predicates
 
     # -- frames ----------------------------------------------------------------------------
 
@@ -213,6 +214,17 @@ class SimulatedArm:
         """Wait until at least ``count`` frames have been handled (an event, not a sleep)."""
         with self._handled:
             return self._handled.wait_for(lambda: self.frames_handled >= count, timeout)
+
+    def wait_for(self, predicate: Callable[[SimulatedArm], bool], timeout: float = 2.0) -> bool:
+        """Wait (on the simulator's frame-handled condition) until ``predicate(self)`` holds;
+        the predicate runs under the simulator's lock."""
+        with self._handled:
+            return self._handled.wait_for(lambda: predicate(self), timeout)
+
+    def all_halted(self) -> bool:
+        """Every module has HALT set."""
+        with self._lock:
+            return all(m.word & p.State.HALT for m in self.modules.values())
 
     def wait_replies_sent(self, count: int, timeout: float = 2.0) -> bool:
         """Wait until at least ``count`` replies have been sent in total."""

@@ -146,7 +146,7 @@ def test_halt_all_latches_until_recover(cube: PowerCube, sim: SimulatedArm) -> N
     cube.halt_all("operator stop")
     assert sim.wait_handled(sim.frames_handled)  # ordered bus: the broadcast is handled next
     assert cube.state(1) & S.HALT
-    with pytest.raises(ArmHalted, match="operator stop.*recover"):
+    with pytest.raises(ArmHalted, match=r"operator stop.*recover"):
         cube.move_pos(1, 0.1)
     cube.recover()
     assert cube.halted is None
@@ -182,8 +182,8 @@ def test_cyclic_clamps_steps_to_the_velocity_limit(cube: PowerCube, sim: Simulat
     cyc = cube.cyclic([1, 2, 3, 4, 5], horizon=0.01)
     cyc.send(np.array([1.0, 0.0, 0.0, 0.0, 0.0]), 0.01)
     (sent,) = struct.unpack_from("<f", frames_to(sim, 0x0E1)[-1], 2)
-    # host limit of module 1 is its own 0.66 rad/s here; 20 ms step → 0.0132 rad
-    assert sent == pytest.approx(0.66 * 0.02, rel=1e-5)
+    # host limit of module 1 is its own 0.66 rad/s here: dt = 10 ms → 0.0066 rad
+    assert sent == pytest.approx(0.66 * 0.01, rel=1e-5)
     assert cube.stats.clamped == 1
 
 

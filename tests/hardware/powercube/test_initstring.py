@@ -24,7 +24,7 @@ def test_pcan_numeric_and_named() -> None:
 
 
 def test_esd_is_refused_with_a_fix_or_mapped() -> None:
-    with pytest.raises(InitStringError, match="no ESD NTCAN back-end.*SOCKETCAN:canN,1000"):
+    with pytest.raises(InitStringError, match=r"no ESD NTCAN back-end.*SOCKETCAN:canN,1000"):
         parse_init_string("ESD:2,1000")
     c = parse_init_string("ESD:2,1000", esd_channels={2: "can1"})
     assert (c.interface, c.channel, c.bitrate) == ("socketcan", "can1", 1_000_000)
@@ -59,5 +59,5 @@ def test_mapping_configs() -> None:
 def test_open_virtual_and_bad_socketcan() -> None:
     bus = open_bus(bus_config("VIRTUAL:initstring-test,1000"))
     bus.shutdown()
-    with pytest.raises(BusOpenError, match="'socketcan' channel 'nosuchcan9'.*ip link show"):
+    with pytest.raises(BusOpenError, match=r"'socketcan' channel 'nosuchcan9'.*ip link show"):
         open_bus(bus_config("SOCKETCAN:nosuchcan9,1000"))
