@@ -61,16 +61,16 @@ class DriverOptions:
     """Behaviour the protocol reference leaves open (each marked there C*, D, I or U).
 
     ``timeout``: per-attempt reply timeout, s (ref §6.3: 20–50 ms with one retry, I).
-    ``retries``: resends after a timeout (1). ``broadcast_dlc``: 2 = ``[cmd, 00]``
-    (libm5api) or 1 = ``[cmd]`` (KTH, RobWork), ref §2.1 D. ``strict_acks``: require the
-    0x64 byte of SET/simple-motion ACKs (KTH, C*; libm5api checks bytes 0–1 only).
+    ``retries``: 1 = one resynchronised resend after a timeout, 0 = none.
+    ``broadcast_dlc``: 2 = ``[cmd, 00]`` (libm5api) or 1 = ``[cmd]`` (KTH, RobWork),
+    ref §2.1 D. ``strict_acks``: require the 0x64 byte of SET/simple-motion ACKs (KTH, C*;
+    libm5api checks bytes 0–1 only).
     ``strict_replies``: an unexpected frame from one of our modules is an error (True) or is
     logged and dropped as libm5api does (False). ``error_frames``: "halt" or "log" on a CAN
     error frame. ``kernel_filters``: install python-can receive filters (None: all but the
     virtual interface). ``load_limit``: warn above this fraction of the bus-limited rate.
     ``retry_window``: a second retry for the same module within this many seconds means its
-    replies are persistently late or lost, which is a fault (one retry may produce one
-    duplicate reply, which is dropped; see docs/powercube-driver.md).
+    replies are persistently late or lost, which is a fault (see docs/powercube-driver.md).
     """
 
     timeout: float = 0.03
@@ -87,8 +87,8 @@ class DriverOptions:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.timeout) and self.timeout > 0):
             raise CommandError(f"reply timeout {self.timeout!r} s must be a positive number")
-        if self.retries < 0:
-            raise CommandError("retries must be ≥ 0")
+        if self.retries not in (0, 1):
+            raise CommandError("retries must be 0 or 1 (one resynchronised resend)")
         if self.broadcast_dlc not in (1, 2):
             raise CommandError("broadcast_dlc must be 1 or 2 (protocol reference §2.1)")
         if self.error_frames not in ("halt", "log"):
@@ -380,8 +380,8 @@ class PowerCube:
         """Send unicast requests (at most one per module), return their replies in order.
 
         Each request waits for the reply on ``0x0A0 + id`` whose first bytes echo it
-        (reference §6.1); after ``options.timeout`` the unanswered ones are resent
-        ``options.retries`` times, then :class:`ReplyTimeout` is raised (arm halted).
+        (reference §6.1); after ``options.timeout`` the unanswered ones go through
+        :meth:`_resync_and_retry` (one resend), then :class:`ReplyTimeout` (arm halted).
         """
         with self._lock:
             if self._closed:
@@ -438,6 +438,12 @@ class PowerCube:
         ``options.retry_window`` raises :class:`LateReply`. Either halts the arm.
         """
         timeout = self.options.timeout
+        if self.options.retries == 0:
+            item = items[0]
+            what = p.describe_request(item.request)
+            self._fail(ReplyTimeout(
+                f"module {item.module} did not answer {what} within {timeout * 1e3:.0f} ms "
+                "(retries disabled); the arm was halted", item.module, what))
         by_module: dict[int, tuple[_Pending, bytes, list[str]]] = {}
         for item in items:
             what = p.describe_request(item.request)

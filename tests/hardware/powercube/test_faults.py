@@ -177,3 +177,18 @@ def test_unexpected_frame_is_an_error(cube: PowerCube, sim: SimulatedArm) -> Non
         assert_halted(cube, sim)
     finally:
         other.shutdown()
+
+
+def test_retries_can_be_disabled(sim: SimulatedArm, channel: str) -> None:
+    from hardware.powercube.driver import DriverOptions
+
+    cube = PowerCube.open(f"VIRTUAL:{channel},1000", [1], options=DriverOptions(
+        timeout=0.25, retries=0))
+    try:
+        sim.drop_replies(1, 1)
+        with pytest.raises(ReplyTimeout, match="retries disabled"):
+            cube.state(1)
+        assert_halted_one = sim.wait_for(lambda s: bool(s.snapshot(1).state & S.HALT))
+        assert assert_halted_one
+    finally:
+        cube.close()
