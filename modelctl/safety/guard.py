@@ -35,8 +35,8 @@ from modelctl.safety.verdict import Status, Verdict
 
 
 def _finite(x: np.ndarray) -> bool:
-    """All entries finite (fast path: the dot product is finite for any |x| < 1e154)."""
-    return math.isfinite(x @ x) or bool(np.all(np.isfinite(x)))
+    """All entries finite (no NaN, no infinity)."""
+    return bool(np.isfinite(x).all())
 
 
 class SafetyGuard:

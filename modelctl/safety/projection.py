@@ -41,6 +41,9 @@ class Projection:
         self.ub = np.empty(nv)
         self.c = np.empty(nv)
         self.failure = ""
+        #: box bounds are shrunk by this much so that a solution on a bound, within the
+        #: solver's tolerance, still passes the exact check
+        self.box_shrink = 10.0 * settings.tolerance
 
     def step(self, prev: SafetyState, q_cmd: np.ndarray) -> np.ndarray | None:
         """The step dq from ``prev.q`` toward ``q_cmd``, or None (:attr:`failure` says why)."""
@@ -53,6 +56,8 @@ class Projection:
                 rule.linearize(prev, self.G[row: row + rule.rows], self.h[row: row + rule.rows],
                                self.tighten)
                 row += rule.rows
+        self.lb += self.box_shrink
+        self.ub -= self.box_shrink
         empty = self.lb > self.ub
         if np.any(empty):
             k = int(np.argmax(empty))

@@ -99,7 +99,7 @@ class SafetyState:
         if self._jacobians_ready:
             return
         model, data = self.model.pin, self.ws.data
-        pin.computeJointJacobians(model, data, self.ws.q_pin)
+        pin.computeJointJacobians(model, data, self.model.to_pinocchio(self.q, self.ws.q_pin))
         for j in self._joints:
             self.joint_jacobians[j] = pin.getJointJacobian(model, data, j, LOCAL_WORLD_ALIGNED)
         joints = self.point_joints

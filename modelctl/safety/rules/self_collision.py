@@ -24,6 +24,8 @@ class SelfCollision(Rule):
     def __init__(self, spheres: SphereModel, rows: int = 8) -> None:
         self.spheres = spheres
         self.rows = min(rows, len(spheres.pair_i))
+        #: the sphere pairs of the last linearisation, one per row
+        self.active = np.arange(self.rows)
 
     def margin(self, state: SafetyState) -> float:
         return float(state.pair_margins.min()) if len(state.pair_margins) else np.inf
@@ -47,6 +49,7 @@ class SelfCollision(Rule):
         m = state.pair_margins
         closest = np.argpartition(m, self.rows - 1)[: self.rows] if self.rows < len(m) \
             else np.arange(len(m))
+        self.active = closest
         i, j = self.spheres.pair_i[closest], self.spheres.pair_j[closest]
         c = state.centres
         d = c[i] - c[j]
