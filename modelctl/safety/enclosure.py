@@ -13,9 +13,10 @@ A branch and bound over cubes in the primitive's frame maximises f over the soli
   intersect the solid (exact cube/box, cube/cylinder and cube/sphere tests);
 - each cube gives an upper bound f(x) + s*sqrt(3)/2 on f over it, and a lower bound
   f(x') at x', the point of the solid closest to its centre (x' = x for inside centres);
-- a cube is settled when its upper bound is <= 0 (certified inside the union) and cannot
-  raise the best lower bound by more than ``tolerance``; the others are split into 8
-  children, down to ``min_size``.
+- a cube is settled when its upper bound cannot raise the best lower bound by more than
+  ``tolerance`` and either is <= 0 (the cube is certified inside the union) or a
+  counter-example is already known; the others are split into 8 children, down to
+  ``min_size``.
 
 Result per primitive: ``slack`` = the largest f found at a point of the solid (how deep
 the shallowest point lies: -0.002 means 2 mm inside a sphere), ``bound`` = a proven upper
@@ -196,5 +197,5 @@ def worst_by_link(results: tuple[Enclosure, ...]) -> dict[str, float]:
     out: dict[str, float] = {}
     for r in results:
         prev = out.get(r.link, -math.inf)
-        out[r.link] = r.slack if math.isnan(r.slack) or math.isnan(prev) else max(prev, r.slack)
+        out[r.link] = math.nan if math.isnan(r.slack) or math.isnan(prev) else max(prev, r.slack)
     return out

@@ -57,6 +57,7 @@ class OSQPSolver(QPSolver):
         self._A = np.zeros((rows, n))
         self._A[:n] = np.eye(n)
         self._P = sp.csc_matrix(sp.diags(np.ones(n)))
+        self._w = np.ones(n)
         self._l = np.full(rows, -np.inf)
         self._u = np.full(rows, np.inf)
         self._solver = osqp.OSQP()
@@ -69,7 +70,10 @@ class OSQPSolver(QPSolver):
         self._A[self.n:] = G
         self._l[: self.n], self._u[: self.n] = lb, ub
         self._u[self.n:] = h
-        self._solver.update(q=c, l=self._l, u=self._u, Px=w, Ax=self._A.ravel(order="F"))
+        if not np.array_equal(w, self._w):       # the weights rarely change: keep P factored
+            self._w[:] = w
+            self._solver.update(Px=w)
+        self._solver.update(q=c, l=self._l, u=self._u, Ax=self._A.ravel(order="F"))
         result = self._solver.solve(raise_error=False)
         if result.info.status_val != self._solved:
             self.failure = f"OSQP: {result.info.status}"

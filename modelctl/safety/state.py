@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from modelctl.model import LOCAL_WORLD_ALIGNED, RobotModel, Workspace
+from modelctl.model import RobotModel, Workspace
 from modelctl.safety.spheres import SphereModel
 
 
@@ -60,9 +60,14 @@ class SafetyState:
         self._pair_select = (spheres.difference @ self._select[: self.n_spheres]
                              if spheres is not None else np.zeros((0, 4 * nj)))
         self.pair_margins = np.zeros(n_pairs)
-        self._diff = np.zeros((n_pairs, 3))
+        self.pair_differences = np.zeros((n_pairs, 3))
         self._jacobians_ready = False
-        self.joint_jacobians = np.zeros((nj, 6, nv))
+        #: (K, nv) 1 where joint v moves point k (it supports the point's joint)
+        self._moves = np.zeros((k, nv))
+        for row, j in enumerate(self.point_joints):
+            for sj in model.pin.supports[int(j)]:
+                if sj > 0:
+                    self._moves[row, model.pin.joints[sj].idx_v] = 1.0
         self.point_jacobians = np.zeros((len(local), 3, nv))
         self.sphere_jacobians = self.point_jacobians[: self.n_spheres]
         self.table_jacobians = self.point_jacobians[self.n_spheres:]
@@ -82,7 +87,7 @@ class SafetyState:
         np.matmul(self._select, self._Ht, out=self.points)
         if self.spheres is not None and len(self.pair_margins):
             # |c_i - c_j| - r_i - r_j - buffer for every checked pair
-            diff, d = self._diff, self.pair_margins
+            diff, d = self.pair_differences, self.pair_margins
             np.matmul(self._pair_select, self._Ht, out=diff)
             np.einsum("ij,ij->i", diff, diff, out=d)
             np.sqrt(d, out=d)
@@ -93,23 +98,18 @@ class SafetyState:
     def ensure_jacobians(self) -> None:
         """Position Jacobians (3, nv) of every sphere centre and table point (world axes).
 
-        For a point c on joint j: J_c = J_v(j) - [c - p_j]x J_w(j), from the joint's
-        LOCAL_WORLD_ALIGNED Jacobian.
+        From Pinocchio's joint Jacobians in the WORLD frame (column k: the velocity of the
+        point at the world origin, and the angular velocity w_k): for a point c moved by
+        joint k, column k is v_k + w_k x c (zero where k does not move the point).
         """
         if self._jacobians_ready:
             return
-        model, data = self.model.pin, self.ws.data
-        pin.computeJointJacobians(model, data, self.model.to_pinocchio(self.q, self.ws.q_pin))
-        for j in self._joints:
-            self.joint_jacobians[j] = pin.getJointJacobian(model, data, j, LOCAL_WORLD_ALIGNED)
-        joints = self.point_joints
-        Jj = self.joint_jacobians[joints]                    # (K, 6, nv)
-        r = self.points - self.H[joints, :3, 3]              # (K, 3)
-        w = Jj[:, 3:, :]                                     # angular rows (K, 3, nv)
+        J = pin.computeJointJacobians(self.model.pin, self.ws.data,
+                                      self.model.to_pinocchio(self.q, self.ws.q_pin))
+        v, w, c = J[:3], J[3:], self.points
         out = self.point_jacobians
-        out[:] = Jj[:, :3, :]
-        # w x r for every column: (w_y r_z - w_z r_y, w_z r_x - w_x r_z, w_x r_y - w_y r_x)
-        out[:, 0] += w[:, 1] * r[:, 2, None] - w[:, 2] * r[:, 1, None]
-        out[:, 1] += w[:, 2] * r[:, 0, None] - w[:, 0] * r[:, 2, None]
-        out[:, 2] += w[:, 0] * r[:, 1, None] - w[:, 1] * r[:, 0, None]
+        out[:, 0] = v[0] + w[1] * c[:, 2, None] - w[2] * c[:, 1, None]
+        out[:, 1] = v[1] + w[2] * c[:, 0, None] - w[0] * c[:, 2, None]
+        out[:, 2] = v[2] + w[0] * c[:, 1, None] - w[1] * c[:, 0, None]
+        out *= self._moves[:, None, :]
         self._jacobians_ready = True

@@ -50,10 +50,12 @@ class SelfCollision(Rule):
         closest = np.argpartition(m, self.rows - 1)[: self.rows] if self.rows < len(m) \
             else np.arange(len(m))
         self.active = closest
-        i, j = self.spheres.pair_i[closest], self.spheres.pair_j[closest]
-        c = state.centres
-        d = c[i] - c[j]
-        n = d / np.maximum(np.linalg.norm(d, axis=1), 1e-12)[:, None]
-        Jd = state.sphere_jacobians[i] - state.sphere_jacobians[j]       # (K, 3, nv)
-        G[:] = -np.einsum("ki,kiv->kv", n, Jd)
-        h[:] = m[closest] - tighten
+        # unit directions from the pair differences evaluate() computed, and the difference
+        # of the two centre Jacobians as one product with the pair-difference matrix
+        limit = self.spheres.pair_limit[closest]
+        n = state.pair_differences[closest] / (m[closest] + limit)[:, None]
+        nv = G.shape[1]
+        Jd = (self.spheres.difference[closest] @ state.sphere_jacobians.reshape(-1, 3 * nv)
+              ).reshape(-1, 3, nv)
+        np.negative(np.einsum("ki,kiv->kv", n, Jd), out=G)
+        np.subtract(m[closest], tighten, out=h)

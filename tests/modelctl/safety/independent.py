@@ -95,8 +95,10 @@ class GeometryCheck:
                 a, b = int(objs[i].parentJoint), int(objs[j].parentJoint)
                 if a != b and parents[a] != b and parents[b] != a:
                     self.geom.addCollisionPair(pin.CollisionPair(i, j))
-        self.data = self.geom.createData() if hasattr(self.geom, "createData") \
-            else pin.GeometryData(self.geom)
+        self.data = pin.GeometryData(self.geom)
+        for request in self.data.collisionRequests:
+            # without contacts coal's boolean-only path misses some deep penetrations
+            request.enable_contact = True
         self.pdata = arm.pin.createData()
 
     def collides(self, q: np.ndarray) -> bool:

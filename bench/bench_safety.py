@@ -1,0 +1,131 @@
+"""Safety-layer cost: table and sphere checks, the batch sphere check, the guard, the QP.
+
+All on the shipped arm (``urdf/schunk_5dof.urdf`` and its ``.toml``). Single-call figures
+are medians of blocks of calls (per-call time = block / calls); the guard in a stream is
+timed per cycle over a scripted push of the cutter down and forward into the table,
+where (with the QP) most cycles need a projection. Run: ``python -m bench safety``.
+Targets (issue 3): guard without QP <= 20 us, with QP <= 60 us (median), batch sphere
+checks >= 1e6 configurations/s.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from modelctl.config import load_config
+from modelctl.kinematics import schunk
+from modelctl.kinematics.chain import Chain
+from modelctl.model import RobotModel
+from modelctl.resources import ARM_URDF, shipped_urdf
+from modelctl.safety.guard import SafetyGuard
+from modelctl.safety.solvers import make_solver
+
+DT = 0.01
+N_BATCH = 100_000
+
+
+def _per_call_us(fn: Callable[[], object], calls: int = 2000, blocks: int = 15) -> float:
+    fn()
+    samples = []
+    for _ in range(blocks):
+        t0 = time.perf_counter_ns()
+        for _ in range(calls):
+            fn()
+        samples.append((time.perf_counter_ns() - t0) / calls / 1e3)
+    return float(np.median(samples))
+
+
+def _stream(guard: SafetyGuard, cycles: int = 400) -> tuple[np.ndarray, dict[str, int]]:
+    """Per-cycle guard time (us) pushing the tool down and forward into the table."""
+    q = schunk.ik([0.40, 0.0, 0.10], 1.2)
+    times, statuses = [], {}
+    for _ in range(cycles):
+        target = schunk.position(q) + np.array([0.0015, 0.0, -0.0015])
+        try:
+            cmd = schunk.ik(target, q[1] + q[2] + q[3])
+        except ValueError:
+            break
+        cmd = q + np.clip(cmd - q, -0.004, 0.004)
+        t0 = time.perf_counter_ns()
+        out, verdict = guard.filter(q, cmd, DT)
+        times.append((time.perf_counter_ns() - t0) / 1e3)
+        statuses[verdict.status.value] = statuses.get(verdict.status.value, 0) + 1
+        q = out.copy()
+    return np.array(times[10:]), statuses
+
+
+def main() -> None:
+    urdf = shipped_urdf(ARM_URDF)
+    model = RobotModel.from_urdf(urdf)
+    config = load_config(urdf, required=True)
+    guard = SafetyGuard.from_config(model, config, qp=False)
+    spheres = guard.spheres
+    assert spheres is not None
+    print(f"Schunk 5-DOF: {spheres.size} spheres, {len(spheres.pair_i)} checked pairs, "
+          f"{len(spheres.body_pairs)} link pairs")
+
+    q_prev = np.array([0.2, -0.6, 0.6, 0.3, 0.1])
+    q = q_prev + 0.001
+    state = guard.state
+    table, selfc = guard.rules[2], guard.rules[3]
+    state.evaluate(q, q_prev, DT)
+    rows = [
+        ("state: FK + sphere centres + pair margins", lambda: state.evaluate(q, q_prev, DT)),
+        ("table rule margin (after the state)", lambda: table.margin(state)),
+        ("sphere rule margin (after the state)", lambda: selfc.margin(state)),
+        ("guard, no QP, accepted command", lambda: guard.filter(q_prev, q, DT)),
+        ("guard, no QP, rejected (velocity)", lambda: guard.filter(q_prev, q_prev + 0.1, DT)),
+    ]
+    print("\nsingle configuration, median us per call")
+    for name, fn in rows:
+        print(f"  {name:<46} {_per_call_us(fn):8.2f}")
+
+    chain = Chain.from_model(model)
+    Q = model.sample(np.random.default_rng(0), N_BATCH)
+    fk, sph = [], []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        R, p = chain.forward(Q)
+        t1 = time.perf_counter()
+        spheres.batch_min(R, p)
+        t2 = time.perf_counter()
+        fk.append(t1 - t0)
+        sph.append(t2 - t1)
+    fk_s, sph_s = float(np.median(fk)), float(np.median(sph))
+    print(f"\nbatch sphere check, N = {N_BATCH:,} (median of 5)")
+    print(f"  FK (Chain) {fk_s:.3f} s, spheres from placements {sph_s:.3f} s")
+    print(f"  configurations/s: from q {N_BATCH / (fk_s + sph_s):.3g}, from placements "
+          f"{N_BATCH / sph_s:.3g}")
+
+    print("\nguard in a stream, pushing the cutter into the table (us per cycle)")
+    base, st = _stream(guard)
+    print(f"  {'no QP':<8} median {np.median(base):7.1f}  p90 {np.percentile(base, 90):7.1f}"
+          f"  {st}")
+    for solver in ("osqp", "daqp", "proxqp"):
+        g = SafetyGuard.from_config(model, config, qp=True, solver=solver)
+        t, st = _stream(g)
+        projected = st.get("projected", 0)
+        print(f"  {solver:<8} median {np.median(t):7.1f}  p90 {np.percentile(t, 90):7.1f}  "
+              f"{st}  ({projected} of {sum(st.values())} cycles projected)")
+
+    print("\nQP solve alone (5 variables, the guard's rows), median us")
+    g = SafetyGuard.from_config(model, config, qp=True)
+    q0 = schunk.ik([0.40, 0.0, 0.10], 1.2)
+    cmd = q0 + np.array([0.0, 0.06, 0.0, 0.0, 0.0])
+    prev = g._prev_state(q0, 1.0)
+    proj = g.projection
+    assert proj is not None
+    proj.step(prev, cmd)
+    args = (proj.w, proj.c, proj.G, proj.h, proj.lb, proj.ub)
+    for solver in ("osqp", "daqp", "proxqp"):
+        s = make_solver(solver, model.nv, proj.m, 1e-7)
+        warm = _per_call_us(lambda s=s: s.solve(*args), calls=300, blocks=9)
+
+        def fresh(solver=solver) -> None:
+            make_solver(solver, model.nv, proj.m, 1e-7).solve(*args)
+
+        setup = _per_call_us(fresh, calls=100, blocks=9)
+        print(f"  {solver:<8} set up once, solve: {warm:7.1f}   set up + solve: {setup:7.1f}")
