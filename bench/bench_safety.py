@@ -85,20 +85,25 @@ def main() -> None:
 
     chain = Chain.from_model(model)
     Q = model.sample(np.random.default_rng(0), N_BATCH)
-    fk, sph = [], []
+    print(f"\nbatch sphere check from configurations, N = {N_BATCH:,} (median of 5)")
+    ref, _ = spheres.batch_min(chain, Q)
+    for dtype in (np.float64, np.float32):
+        for pairs in (True, False):
+            times = []
+            for _ in range(5):
+                t0 = time.perf_counter()
+                best, _ = spheres.batch_min(chain, Q, dtype, pairs=pairs)
+                times.append(time.perf_counter() - t0)
+            t = float(np.median(times))
+            what = "margin + pair" if pairs else "margin only"
+            print(f"  {dtype.__name__:<8} {what:<14} {t:.3f} s  {N_BATCH / t:.3g} configurations/s"
+                  f"  (max |error| vs float64 {np.abs(best - ref).max():.1e} m)")
+    times = []
     for _ in range(5):
         t0 = time.perf_counter()
-        R, p = chain.forward(Q)
-        t1 = time.perf_counter()
-        spheres.batch_min(R, p)
-        t2 = time.perf_counter()
-        fk.append(t1 - t0)
-        sph.append(t2 - t1)
-    fk_s, sph_s = float(np.median(fk)), float(np.median(sph))
-    print(f"\nbatch sphere check, N = {N_BATCH:,} (median of 5)")
-    print(f"  FK (Chain) {fk_s:.3f} s, spheres from placements {sph_s:.3f} s")
-    print(f"  configurations/s: from q {N_BATCH / (fk_s + sph_s):.3g}, from placements "
-          f"{N_BATCH / sph_s:.3g}")
+        chain.forward(Q)
+        times.append(time.perf_counter() - t0)
+    print(f"  for scale: Chain.forward (N, nj, 3, 3) layout alone {np.median(times):.3f} s")
 
     print("\nguard in a stream, pushing the cutter into the table (us per cycle)")
     base, st = _stream(guard)

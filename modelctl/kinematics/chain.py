@@ -74,6 +74,14 @@ class Chain:
         return cls(tuple(int(p) for p in pm.parents), rot, trans, axes, tuple(prismatic),
                    tuple(q_index))
 
+    def __post_init__(self) -> None:
+        # per joint: placement rotation is the identity; axis index k if the axis is +-e_k
+        identity = tuple(bool(np.allclose(r, np.eye(3), atol=0.0)) for r in self.rotations)
+        aligned = tuple(int(np.argmax(np.abs(a))) if np.count_nonzero(a) == 1 else -1
+                        for a in self.axes)
+        object.__setattr__(self, "_identity", identity)
+        object.__setattr__(self, "_aligned", aligned)
+
     @property
     def njoints(self) -> int:
         return len(self.parents)
@@ -81,8 +89,9 @@ class Chain:
     def forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World rotations (N, nj, 3, 3) and origins (N, nj, 3) of every joint frame.
 
-        A revolute joint about the fixed unit axis a turns R into
-        R Rot(a, q) = cos q R + sin q R[a]x + (1 - cos q) (R a) a^T (Rodrigues), so every
+        A revolute joint about a coordinate axis +-e_k turns two columns of R
+        (cos q, sin q mixing); about any other unit axis a it turns R into
+        R Rot(a, q) = cos q R + sin q R[a]x + (1 - cos q) (R a) a^T (Rodrigues). Every
         product is either elementwise or one (3N, 3) @ (3, 3) matrix product.
         """
         q = np.atleast_2d(np.asarray(q, dtype=float))
@@ -99,19 +108,78 @@ class Chain:
         for j in range(1, self.njoints):
             parent = self.parents[j]
             Rp = R[:, parent]
-            Rj = _times(Rp, self.rotations[j])         # joint frame before its own motion
+            # joint frame before its own motion; most URDF placements have no rotation
+            Rj = Rp if self._identity[j] else _times(Rp, self.rotations[j])
             pj = p[:, parent] + _times(Rp, self.translations[j])
             qj = q[:, self.q_index[j]]
             axis = self.axes[j]
             if self.prismatic[j]:
                 pj += _times(Rj, axis) * qj[:, None]
                 R[:, j] = Rj
+            elif self._aligned[j] >= 0:
+                # about +-e_k only the other two columns turn: (a, b) = (k+1, k+2) mod 3
+                k = self._aligned[j]
+                a, b = (k + 1) % 3, (k + 2) % 3
+                c = np.cos(qj)[:, None]
+                s = np.sin(qj)[:, None] * np.sign(axis[k])
+                col_a, col_b = Rj[:, :, a], Rj[:, :, b]
+                out = R[:, j]
+                out[:, :, k] = Rj[:, :, k]
+                out[:, :, a] = c * col_a + s * col_b
+                out[:, :, b] = c * col_b - s * col_a
             else:
-                c, s = np.cos(qj)[:, None, None], np.sin(qj)[:, None, None]
+                c3, s3 = np.cos(qj)[:, None, None], np.sin(qj)[:, None, None]
                 Ra = _times(Rj, axis)
-                R[:, j] = c * Rj + s * _times(Rj, _skew(axis)) \
-                    + (1.0 - c) * (Ra[:, :, None] * axis[None, None, :])
+                R[:, j] = c3 * Rj + s3 * _times(Rj, _skew(axis)) \
+                    + (1.0 - c3) * (Ra[:, :, None] * axis[None, None, :])
             p[:, j] = pj
+
+    def stacked_into(self, q: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Joint placements of configurations q (n, nv) in component-major layout.
+
+        ``out`` (nj, 4, 3, n): out[j, m] is column m of joint j's world rotation for
+        m < 3 and its origin for m = 3, each a (3, n) block. Every operation then works on
+        contiguous rows of n numbers, and ``out.reshape(4 nj, 3 n)`` is the stacked
+        placement matrix Ht that turns points into one matrix product. Meant for chunks
+        of a few thousand configurations that stay in cache.
+        """
+        n = q.shape[0]
+        out[0] = 0.0
+        for m in range(3):
+            out[0, m, m] = 1.0
+        for j in range(1, self.njoints):
+            parent = out[self.parents[j]]
+            if self._identity[j]:
+                base = parent[:3]
+            else:
+                base = np.einsum("lm,lcn->mcn", self.rotations[j], parent[:3])
+            origin = out[j, 3]
+            origin[:] = parent[3]
+            for l_, t in enumerate(self.translations[j]):
+                if t != 0.0:
+                    origin += t * parent[l_]
+            qj = q[:, self.q_index[j]]
+            axis = self.axes[j]
+            if self.prismatic[j]:
+                out[j, :3] = base
+                origin += qj * np.einsum("l,lcn->cn", axis, base)
+            elif self._aligned[j] >= 0:
+                k = self._aligned[j]
+                a, b = (k + 1) % 3, (k + 2) % 3
+                c, sn = np.cos(qj), np.sin(qj) * np.sign(axis[k])
+                out[j, k] = base[k]
+                np.multiply(base[a], c, out=out[j, a])
+                out[j, a] += sn * base[b]
+                np.multiply(base[b], c, out=out[j, b])
+                out[j, b] -= sn * base[a]
+            else:
+                c, sn = np.cos(qj), np.sin(qj)
+                along = np.einsum("l,lcn->cn", axis, base)       # R a
+                turned = np.einsum("lm,lcn->mcn", _skew(axis), base)
+                out[j, :3] = c * base + sn * turned + (1.0 - c) * (
+                    axis[:, None, None] * along[None])
+        del n
+        return out
 
     @staticmethod
     def points_from(R: np.ndarray, p: np.ndarray, joint: int, local: np.ndarray) -> np.ndarray:

@@ -101,13 +101,20 @@ class SafetyGuard:
         v.rule, v.detail, v.pair = rule.name, rule.detail(state), rule.pair(state)
 
     def check(self, q_prev: np.ndarray, q: np.ndarray, dt: float) -> Verdict:
-        """Margins of ``q`` reached from ``q_prev`` in ``dt`` (no decision is sent)."""
-        self.filter(q_prev, q, dt)
+        """The verdict on ``q`` reached from ``q_prev`` in ``dt``, never projected.
+
+        ACCEPTED means ``q`` itself satisfies every rule; nothing is remembered.
+        """
+        self._filter(q_prev, q, dt, project=False)
         return self.verdict
 
     def filter(self, q_prev: np.ndarray, q_cmd: object, dt: float
                ) -> tuple[np.ndarray, Verdict]:
         """The configuration to send for ``q_cmd`` and the verdict (see module docstring)."""
+        return self._filter(q_prev, q_cmd, dt, project=True)
+
+    def _filter(self, q_prev: np.ndarray, q_cmd: object, dt: float, project: bool
+                ) -> tuple[np.ndarray, Verdict]:
         nv = self.model.nv
         q_prev = np.asarray(q_prev, dtype=float)
         if q_prev.shape != (nv,) or not _finite(q_prev):
@@ -135,9 +142,10 @@ class SafetyGuard:
         if first < 0:
             v.status = Status.ACCEPTED
             self.out[:] = cmd
-            self._remember(self.state)
+            if project:
+                self._remember(self.state)
             return self.out, v
-        if self.projection is None:
+        if self.projection is None or not project:
             self._decide(self.state, first)
             return self.out, v
 

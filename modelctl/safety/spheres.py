@@ -21,13 +21,14 @@ from pathlib import Path
 import numpy as np
 
 from modelctl.errors import ConfigError
+from modelctl.kinematics.chain import Chain
 from modelctl.model import RobotModel
 from modelctl.safety.covering import cover
 from modelctl.safety.geometry import find_primitive
 from modelctl.safety.settings import SelfCollisionSettings
 
 #: configurations per pass of the batch evaluation (keeps temporaries in cache)
-CHUNK = 2048
+CHUNK = 1024
 
 
 def body_names(model: RobotModel) -> tuple[str, ...]:
@@ -63,6 +64,10 @@ class SphereModel:
     #: (P, S) matrix with +1 at (k, pair_i[k]) and -1 at (k, pair_j[k]): D @ C gives every
     #: pair's centre difference in one matrix product
     difference: np.ndarray
+    #: (P, 4 nj): D times the (S, 4 nj) matrix that holds each sphere's homogeneous local
+    #: centre in the 4 columns of its joint; with the joints' 3x4 placements stacked as
+    #: Ht (4 nj, 3), every pair difference is pair_select @ Ht
+    pair_select: np.ndarray
 
     @property
     def size(self) -> int:
@@ -125,8 +130,11 @@ class SphereModel:
         difference = np.zeros((len(pi), len(rows)))
         difference[np.arange(len(pi)), pi] = 1.0
         difference[np.arange(len(pi)), pj] = -1.0
+        select = np.zeros((len(rows), 4 * model.pin.njoints))
+        for k, r in enumerate(rows):
+            select[k, 4 * r[2]: 4 * r[2] + 4] = np.append(r[3], 1.0)
         arrays = dict(joints=joints, local=np.array([r[3] for r in rows]).reshape(-1, 3),
-                      difference=difference,
+                      difference=difference, pair_select=difference @ select,
                       radii=radii, pair_i=pi, pair_j=pj,
                       pair_limit=radii[pi] + radii[pj] + settings.buffer,
                       pair_code=np.array(code, dtype=int), moving=joints != 0)
@@ -155,13 +163,6 @@ class SphereModel:
         d = centres[..., self.pair_i, :] - centres[..., self.pair_j, :]
         return np.sqrt(np.einsum("...k,...k->...", d, d)) - self.pair_limit
 
-    def _chunk_margins(self, centres: np.ndarray) -> np.ndarray:
-        """Pair margins (n, P) of a chunk of centres (n, S, 3), as one matrix product."""
-        n = centres.shape[0]
-        diff = (self.difference @ centres.transpose(1, 0, 2).reshape(self.size, 3 * n)
-                ).reshape(-1, n, 3)
-        return np.sqrt(np.einsum("pnk,pnk->np", diff, diff)) - self.pair_limit
-
     def table_margins(self, centres: np.ndarray, z_min: float) -> np.ndarray:
         """z - r - z_min (..., S) of every sphere (thesis §8.1 applied to the spheres)."""
         return centres[..., 2] - self.radii - z_min
@@ -176,16 +177,38 @@ class SphereModel:
         a, b = self.body_pairs[int(self.pair_code[pair])]
         return f"{a}-{b}"
 
-    def batch_min(self, R: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Smallest pair margin (N,) and the pair giving it (N,), from placements."""
-        n = R.shape[0]
+    def batch_min(self, chain: Chain, q: np.ndarray, dtype: type = np.float64,
+                  pairs: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+        """Smallest pair margin (N,) and the pair giving it (N,) of configurations q (N, nv).
+
+        With ``pairs=False`` only the margins are computed (the pair is None): finding the
+        minimum's index costs about as much as the rest of the sphere evaluation.
+        In chunks that stay in cache: the chain's forward kinematics in component-major
+        layout (:meth:`Chain.stacked_into`) gives the stacked placements Ht (4 nj, 3 n),
+        and every pair difference of the chunk is then one matrix product
+        ``pair_select @ Ht``. ``dtype=np.float32`` does the sphere part in single precision
+        (faster, about 1e-7 m of error; the kinematics stay in double precision).
+        """
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        n, nj = q.shape[0], chain.njoints
         best = np.empty(n)
-        which = np.empty(n, dtype=int)
-        buf = np.empty((min(n, CHUNK), self.size, 3))
+        which = np.empty(n, dtype=int) if pairs else None
+        select = self.pair_select.astype(dtype, copy=False)
+        limit = self.pair_limit.astype(dtype)[:, None]
+        buffer = np.empty((nj, 4, 3, min(n, CHUNK)))
         for start in range(0, n, CHUNK):
             stop = min(n, start + CHUNK)
-            c = self.world_centres(R[start:stop], p[start:stop], buf[: stop - start])
-            m = self._chunk_margins(c)
-            which[start:stop] = np.argmin(m, axis=1)
-            best[start:stop] = np.take_along_axis(m, which[start:stop, None], 1)[:, 0]
+            k = stop - start
+            H = buffer if k == buffer.shape[-1] else np.empty((nj, 4, 3, k))
+            chain.stacked_into(q[start:stop], H)
+            Ht = H.reshape(4 * nj, 3 * k).astype(dtype, copy=False)
+            diff = (select @ Ht).reshape(-1, 3, k)
+            m = np.einsum("pcn,pcn->pn", diff, diff)
+            np.sqrt(m, out=m)
+            m -= limit
+            if which is None:
+                best[start:stop] = m.min(axis=0)
+            else:
+                which[start:stop] = np.argmin(m, axis=0)
+                best[start:stop] = m[which[start:stop], np.arange(k)]
         return best, which

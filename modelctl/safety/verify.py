@@ -347,8 +347,8 @@ def verify(model: RobotModel, spheres: SphereModel, Q: np.ndarray,
     Q = np.atleast_2d(np.asarray(Q, dtype=float))
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    R, p = Chain.from_model(model).forward(Q)
-    margin, _ = spheres.batch_min(R, p)
+    chain = Chain.from_model(model)
+    margin, _ = spheres.batch_min(chain, Q, pairs=False)
     timings["spheres"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -389,7 +389,8 @@ def verify(model: RobotModel, spheres: SphereModel, Q: np.ndarray,
 
     t0 = time.perf_counter()
     c = min(crosscheck_samples, Q.shape[0])
-    cross = crosscheck(model, exact, Q[:c], R[:c], p[:c])
+    R, p = chain.forward(Q[:c])
+    cross = crosscheck(model, exact, Q[:c], R, p)
     timings["fcl_crosscheck"] = time.perf_counter() - t0
     return Verification(
         samples=int(Q.shape[0]), checked_pairs=exact.size,

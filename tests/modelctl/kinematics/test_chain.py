@@ -60,6 +60,21 @@ def _compare(model: RobotModel, frame: str, n: int = 200) -> None:
             np.testing.assert_allclose(p[i, j], ws.data.oMi[j].translation, atol=1e-12)
 
 
+def _compare_stacked(model: RobotModel, n: int = 300) -> None:
+    """The component-major layout holds the same placements as forward()."""
+    chain = Chain.from_model(model)
+    q = model.sample(np.random.default_rng(8), n)
+    R, p = chain.forward(q)
+    H = chain.stacked_into(q, np.empty((chain.njoints, 4, 3, n)))
+    np.testing.assert_allclose(H[:, :3].transpose(3, 0, 2, 1), R, atol=1e-13)
+    np.testing.assert_allclose(H[:, 3].transpose(2, 0, 1), p, atol=1e-13)
+
+
+def test_stacked_layout_matches(arm, omni_model, synthetic):
+    for model in (arm, omni_model, synthetic):
+        _compare_stacked(model)
+
+
 def test_chain_matches_pinocchio_on_the_arm(arm):
     _compare(arm, "cutter_tip")
 

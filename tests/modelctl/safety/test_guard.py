@@ -183,3 +183,11 @@ def test_weights_must_match_the_joints(arm, arm_config):
         arm_config.safety.guard, qp=True, weights=(1.0, 2.0)))
     with pytest.raises(ConfigError, match="weights has 2 values"):
         SafetyGuard.from_config(arm, dataclasses.replace(arm_config, safety=safety))
+
+
+def test_check_judges_without_projecting(qp_guard):
+    below = NEAR_TABLE + np.array([0.0, 0.06, 0.0, 0.0, 0.0])
+    v = qp_guard.check(NEAR_TABLE, below, 1.0)
+    assert v.status is Status.REJECTED_TABLE            # filter() would project it
+    _, v = qp_guard.filter(NEAR_TABLE, below, 1.0)
+    assert v.status is Status.PROJECTED

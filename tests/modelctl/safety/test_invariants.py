@@ -14,6 +14,8 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from modelctl.safety.verdict import Status
+
 DT = 0.01
 finite = st.floats(-1e6, 1e6, allow_nan=False)
 wild = st.one_of(finite, st.just(np.nan), st.just(np.inf), st.just(-np.inf),
@@ -25,7 +27,7 @@ def _start(arm, guard, independent, spheres, data) -> np.ndarray:
     q = np.array(data.draw(st.tuples(*[st.floats(lo + 0.02, hi - 0.02)
                                        for lo, hi in zip(arm.lower, arm.upper, strict=True)])))
     guard.check(q, q, DT)
-    assume(guard.verdict.ok)
+    assume(guard.verdict.status is Status.ACCEPTED)
     return q
 
 

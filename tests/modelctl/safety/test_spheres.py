@@ -53,15 +53,17 @@ def test_margins_are_centre_distance_minus_radii_minus_buffer(arm, spheres):
             d = np.linalg.norm(c[n, i] - c[n, j])
             assert m[n, k] == pytest.approx(d - spheres.radii[i] - spheres.radii[j]
                                             - spheres.buffer, abs=1e-12)
-    best, which = spheres.batch_min(R, p)
-    np.testing.assert_allclose(best, m.min(axis=1), atol=1e-12)
-    np.testing.assert_array_equal(which, m.argmin(axis=1))
+    for dtype, tol in ((np.float64, 1e-12), (np.float32, 1e-6)):
+        best, which = spheres.batch_min(chain, q, dtype)
+        np.testing.assert_allclose(best, m.min(axis=1), atol=tol)
+        if dtype is np.float64:
+            np.testing.assert_array_equal(which, m.argmin(axis=1))
 
 
 def test_single_and_batch_evaluation_agree(arm, guard):
     chain = Chain.from_model(arm)
     q = arm.sample(np.random.default_rng(4), 200)
-    best, which = guard.spheres.batch_min(*chain.forward(q))
+    best, which = guard.spheres.batch_min(chain, q)
     for n in range(len(q)):
         s = guard.state.evaluate(q[n], q[n], 0.01)
         assert s.pair_margins.min() == pytest.approx(best[n], abs=1e-12)

@@ -120,8 +120,7 @@ def test_shrunk_model_misses_collisions(shrunk):
     assert w is not None and w.depth > 0.005 and "base_link/j1_module" in w.pair
     # the worst configuration is what it claims: spheres free, geometry penetrating
     q = np.array(w.q)[None, :]
-    R, p = Chain.from_model(model).forward(q)
-    margin, _ = spheres.batch_min(R, p)
+    margin, _ = spheres.batch_min(Chain.from_model(model), q)
     assert margin[0] == pytest.approx(w.sphere_margin) and margin[0] >= 0.0
     exact = ExactGeometry(model, spheres)
     assert exact.collides(q)[0]
