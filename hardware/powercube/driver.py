@@ -362,13 +362,17 @@ class PowerCube:
                            module, waiting_for))
         log.warning("%s (dropped)", text)
 
+    def _recv(self, timeout: float) -> can.Message | None:
+        """One frame from the bus within ``timeout`` s, or None; a bus error halts the arm."""
+        try:
+            return self.bus.recv(timeout)
+        except (can.CanError, OSError) as exc:
+            self._fail(BusError(f"receiving failed: {exc}"))
+
     def _drain(self, quiet: bool = False) -> None:
         """Read everything already queued; a frame from our modules there is a late reply."""
         for _ in range(_MAX_DRAIN):
-            try:
-                msg = self.bus.recv(0.0)
-            except (can.CanError, OSError) as exc:
-                self._fail(BusError(f"receiving failed: {exc}"))
+            msg = self._recv(0.0)
             if msg is None:
                 return
             if quiet:
@@ -405,10 +409,7 @@ class PowerCube:
                 if remaining <= 0:
                     self._resync_and_retry(list(pending.values()))
                     break
-                try:
-                    msg = self.bus.recv(remaining)
-                except (can.CanError, OSError) as exc:
-                    self._fail(BusError(f"receiving failed: {exc}"))
+                msg = self._recv(remaining)
                 if msg is None:
                     continue
                 module = self._ack_ids.get(msg.arbitration_id)
@@ -470,10 +471,7 @@ class PowerCube:
                     "each: check its power, id and the bit rate (a module with SCHUNK Motion "
                     "firmware uses other ids, reference §9.10); the arm was halted, call "
                     "recover() once it answers", item.module, what))
-            try:
-                msg = self.bus.recv(remaining)
-            except (can.CanError, OSError) as exc:
-                self._fail(BusError(f"receiving failed: {exc}"))
+            msg = self._recv(remaining)
             if msg is None:
                 continue
             module = self._ack_ids.get(msg.arbitration_id)

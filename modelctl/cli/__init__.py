@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from modelctl.errors import ModelctlError
 
 #: Modules of this package that each add one or more sub-commands.
-COMMANDS: tuple[str, ...] = ("validate", "kin", "sim_arm", "verify_spheres")
+COMMANDS: tuple[str, ...] = ("validate", "kin", "guard", "verify_spheres", "sim_arm")
 
 
 class _Parser(argparse.ArgumentParser):
