@@ -868,24 +868,22 @@ class PowerCube:
         """``PCube_moveRamp(pos, vel, acc)``: ``08 4F``, ``08 50``, ``0B 04`` with every ACK
         checked (libm5api ignored the first two, reference §4.2). The gripper's position
         command per thesis Appendix 1."""
-        target = self.check_position(module, pos)
-        v, a = self._ramp_args(module, vel, acc)
-        self._check_motion_allowed()
-        with self._lock:
-            self.set_param(module, p.Param.ACT_FRAMPVEL, v)
-            self.set_param(module, p.Param.ACT_FRAMPACC, a)
-            self._move(module, p.encode_move_ramp(module, target))
+        self._ramp(module, pos, vel, acc, extended=False)
 
     def move_ramp_extended(self, module: int, pos: float, vel: float, acc: float
                            ) -> p.MotionAck:
         """``PCube_moveRampExtended``: as :meth:`move_ramp`, last frame ``0B 0E``."""
+        return self._ramp(module, pos, vel, acc, extended=True)  # type: ignore[return-value]
+
+    def _ramp(self, module: int, pos: float, vel: float, acc: float, extended: bool
+              ) -> p.MotionAck | None:
         target = self.check_position(module, pos)
         v, a = self._ramp_args(module, vel, acc)
         self._check_motion_allowed()
         with self._lock:
             self.set_param(module, p.Param.ACT_FRAMPVEL, v)
             self.set_param(module, p.Param.ACT_FRAMPACC, a)
-            return self._move(module, p.encode_move_ramp(module, target, True))  # type: ignore
+            return self._move(module, p.encode_move_ramp(module, target, extended))
 
     def _step_frame(self, module: int, pos: float, t: float, extended: bool) -> p.Frame:
         target = self.check_position(module, pos)

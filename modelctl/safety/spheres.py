@@ -163,10 +163,6 @@ class SphereModel:
         d = centres[..., self.pair_i, :] - centres[..., self.pair_j, :]
         return np.sqrt(np.einsum("...k,...k->...", d, d)) - self.pair_limit
 
-    def table_margins(self, centres: np.ndarray, z_min: float) -> np.ndarray:
-        """z - r - z_min (..., S) of every sphere (thesis §8.1 applied to the spheres)."""
-        return centres[..., 2] - self.radii - z_min
-
     def describe(self, pair: int) -> str:
         """"link_a/name[k] ~ link_b/name[m]" for messages."""
         i, j = int(self.pair_i[pair]), int(self.pair_j[pair])

@@ -25,10 +25,7 @@ def test_safe_small_step_is_accepted(guard):
 
 
 def test_joint_limit(guard, arm):
-    q = arm.upper - 0.012
-    q[[0, 4]] = 0.0
-    q[1:4] = [-0.5, 0.6, 0.3]
-    q[3] = arm.upper[3] - 0.012
+    q = np.array([0.0, -0.5, 0.6, arm.upper[3] - 0.012, 0.0])   # 2 mrad inside the soft limit
     cmd = q.copy()
     cmd[3] += 0.005
     out, v = guard.filter(q, cmd, 0.05)
