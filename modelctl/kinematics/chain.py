@@ -143,7 +143,6 @@ class Chain:
         placement matrix Ht that turns points into one matrix product. Meant for chunks
         of a few thousand configurations that stay in cache.
         """
-        n = q.shape[0]
         out[0] = 0.0
         for m in range(3):
             out[0, m, m] = 1.0
@@ -178,7 +177,6 @@ class Chain:
                 turned = np.einsum("lm,lcn->mcn", _skew(axis), base)
                 out[j, :3] = c * base + sn * turned + (1.0 - c) * (
                     axis[:, None, None] * along[None])
-        del n
         return out
 
     @staticmethod

@@ -44,14 +44,20 @@ def geometry(arm, independent):
     return independent.GeometryCheck(arm)
 
 
+@pytest.fixture(scope="module")
+def guards(arm, arm_config):
+    """One guard without and one with the QP layer, built once for every example."""
+    from modelctl.safety.guard import SafetyGuard
+
+    return {qp: SafetyGuard.from_config(arm, arm_config, qp=qp) for qp in (False, True)}
+
+
 @pytest.mark.parametrize("qp", [False, True], ids=["hold", "qp"])
 @settings(max_examples=120)
 @given(data=st.data())
-def test_small_commands_never_leave_unsafe(qp, data, arm, arm_config, spheres, independent,
+def test_small_commands_never_leave_unsafe(qp, data, arm, arm_config, spheres, independent, guards,
                                            geometry):
-    from modelctl.safety.guard import SafetyGuard
-
-    guard = SafetyGuard.from_config(arm, arm_config, qp=qp)
+    guard = guards[qp]
     q_prev = _start(arm, guard, independent, spheres, data)
     step = np.array(data.draw(st.tuples(*[st.floats(-0.05, 0.05)] * arm.nv)))
     out, verdict = guard.filter(q_prev, q_prev + step, DT)
@@ -63,11 +69,9 @@ def test_small_commands_never_leave_unsafe(qp, data, arm, arm_config, spheres, i
 @pytest.mark.parametrize("qp", [False, True], ids=["hold", "qp"])
 @settings(max_examples=80)
 @given(data=st.data())
-def test_any_command_never_leaves_unsafe(qp, data, arm, arm_config, spheres, independent,
+def test_any_command_never_leaves_unsafe(qp, data, arm, arm_config, spheres, independent, guards,
                                          geometry):
-    from modelctl.safety.guard import SafetyGuard
-
-    guard = SafetyGuard.from_config(arm, arm_config, qp=qp)
+    guard = guards[qp]
     q_prev = _start(arm, guard, independent, spheres, data)
     command = data.draw(st.one_of(
         st.lists(wild, min_size=arm.nv, max_size=arm.nv),
@@ -85,11 +89,9 @@ def test_any_command_never_leaves_unsafe(qp, data, arm, arm_config, spheres, ind
 @settings(max_examples=60)
 @given(data=st.data())
 def test_a_sequence_of_commands_stays_safe(data, arm, arm_config, spheres, independent,
-                                           geometry):
+                                           geometry, guards):
     """Many cycles, each from the last output: the guard never drifts into unsafety."""
-    from modelctl.safety.guard import SafetyGuard
-
-    guard = SafetyGuard.from_config(arm, arm_config, qp=True)
+    guard = guards[True]
     q = _start(arm, guard, independent, spheres, data)
     direction = np.array(data.draw(st.tuples(*[st.floats(-1, 1)] * arm.nv)))
     for _ in range(30):
