@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -79,7 +78,8 @@ class ArmConfig:
 @dataclass(frozen=True)
 class ArmState:
     """Joint positions (rad, shape (n,)), the short state flags of each joint (protocol
-    reference §5.2) and the time (``time.monotonic()``) the replies were complete."""
+    reference §5.2) and the time the replies were complete (the driver's clock,
+    ``time.monotonic()`` by default)."""
 
     t: float
     q: np.ndarray
@@ -143,7 +143,7 @@ class Gripper:
         if self._phase is None:
             self.move(self.close_m)
             self._phase = "closing"
-            self._deadline = time.monotonic() + self.motion_timeout
+            self._deadline = self.driver.clock.now() + self.motion_timeout
 
     @property
     def cutting(self) -> bool:
@@ -166,7 +166,7 @@ class Gripper:
         if self._phase is None:
             return
         if not self._arrived():
-            if time.monotonic() > self._deadline:
+            if self.driver.clock.now() > self._deadline:
                 self._phase = None
                 self.driver.halt_all("gripper cut did not finish in time")
                 raise PowerCubeError(f"gripper (module {self.module}) did not finish the cut "
@@ -175,7 +175,7 @@ class Gripper:
         if self._phase == "closing":
             self.move(self.open_m)
             self._phase = "opening"
-            self._deadline = time.monotonic() + self.motion_timeout
+            self._deadline = self.driver.clock.now() + self.motion_timeout
         else:
             self._phase = None
 
@@ -184,10 +184,12 @@ class PowerCubeArm:
     """The Arm seam: ``start()``, ``read()``, ``send(q, dt)``, ``halt(reason)``,
     ``gripper``, ``close()``. Pass ``bus`` to use an already open python-can bus."""
 
-    def __init__(self, config: ArmConfig | None = None, *, bus: can.BusABC | None = None
-                 ) -> None:
+    def __init__(self, config: ArmConfig | None = None, *, bus: can.BusABC | None = None,
+                 clock: Any = None) -> None:
         self.config = config or ArmConfig()
         self._bus = bus
+        #: ``now()``/``sleep(s)`` for motion waits and timestamps (default: wall clock)
+        self.clock = clock
         self.driver: PowerCube | None = None
         self._cyclic: CyclicStep | None = None
         self._gripper: Gripper | None = None
@@ -207,10 +209,11 @@ class PowerCubeArm:
         if self._bus is not None:
             drv = PowerCube(self._bus, ids, options=c.options, host_limits=host,
                             gripper_ids=grippers,
-                            bitrate=_bitrate_of(c.init))
+                            bitrate=_bitrate_of(c.init), clock=self.clock)
         else:
             drv = PowerCube.open(c.init, ids, options=c.options, host_limits=host,
-                                 gripper_ids=grippers, esd_channels=c.esd_channels)
+                                 gripper_ids=grippers, esd_channels=c.esd_channels,
+                                 clock=self.clock)
         self.driver = drv
         try:
             drv.rate_warning(c.rate_hz, len(c.joint_ids))
@@ -254,7 +257,7 @@ class PowerCubeArm:
                     raise
                 log.warning("reset attempt %d failed (%s); retrying in %.1f s", attempt, exc,
                             self.config.reset_retry_wait)
-                time.sleep(self.config.reset_retry_wait)
+                drv.clock.sleep(self.config.reset_retry_wait)
 
     def close(self) -> None:
         """Release the bus. Streamed steps end by themselves within one step time."""
@@ -300,7 +303,7 @@ class PowerCubeArm:
             q = np.array(drv.get_params([(j, p.Param.ACT_FPOS) for j in ids]), dtype=float)
             words = drv.states(ids)
             flags = tuple(p.ShortState(p.state_to_short(int(w))) for w in words)
-        return ArmState(time.monotonic(), q, flags)
+        return ArmState(drv.clock.now(), q, flags)
 
     def send(self, q: np.ndarray, dt: float) -> ArmState:
         """One cycle: an extended step command per joint (step time ``dt + horizon``) and
@@ -314,6 +317,16 @@ class PowerCubeArm:
             self._gripper.poll()
         return ArmState(cyc.timestamp, cyc.position.copy(),
                         tuple(p.ShortState(int(s)) for s in cyc.short_state))
+
+    def cut(self) -> None:
+        """Start a cut (close the cutter, reopen it) and return at once; :meth:`send`
+        advances it every cycle (the Arm seam's tool action)."""
+        self.gripper.cut(wait=False)
+
+    @property
+    def cutting(self) -> bool:
+        """A cut started by :meth:`cut` is still in progress."""
+        return self._gripper is not None and self._gripper.cutting
 
     def halt(self, reason: str) -> None:
         """Halt every module now (HALT broadcast) and refuse motion until :meth:`recover`."""

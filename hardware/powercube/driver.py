@@ -49,6 +49,21 @@ from .initstring import BusConfig, bus_config, open_bus
 
 log = logging.getLogger(__name__)
 
+
+class WallClock:
+    """The default clock of the driver's waits and timestamps: ``time.monotonic`` and
+    ``time.sleep``. A simulation passes its own (``now()``, ``sleep(s)``) so that motion
+    waits and timestamps follow simulated time; reply timeouts stay in real time, since
+    they concern the wire."""
+
+    def now(self) -> float:
+        return time.monotonic()
+
+    def sleep(self, seconds: float) -> None:
+        if seconds > 0:
+            time.sleep(seconds)
+
+
 #: Gripper total opening range, m (thesis Appendix 1: max 60.0 mm, real minimum 1.0 mm).
 GRIPPER_MIN_M = 0.001
 GRIPPER_MAX_M = 0.060
@@ -180,6 +195,7 @@ class PowerCube:
         bitrate: int | None = None,
         probe: bool = True,
         owns_bus: bool = False,
+        clock: Any = None,
     ) -> None:
         ids = [int(m) for m in module_ids]
         if not ids:
@@ -192,6 +208,8 @@ class PowerCube:
         if len(set(ids)) != len(ids):
             raise CommandError(f"module ids {ids} contain duplicates")
         self.bus = bus
+        #: ``now()``/``sleep(s)`` of motion waits and timestamps (see :class:`WallClock`)
+        self.clock = clock if clock is not None else WallClock()
         self.module_ids: tuple[int, ...] = tuple(ids)
         self.options = options or DriverOptions()
         self.bitrate = bitrate
@@ -743,7 +761,7 @@ class PowerCube:
             for m in self.module_ids:
                 self._command(m, p.Cmd.RESET)
             if settle > 0:
-                time.sleep(settle)
+                self.clock.sleep(settle)
             for m, word in zip(self.module_ids, self.states(), strict=True):
                 if p.needs_power_cycle(word):
                     raise NeedsPowerCycle(
@@ -926,30 +944,32 @@ class PowerCube:
         """``PCube_waitForMotionEnd`` / thesis Appendix 1's loop: poll the state words until
         no module has MOTION; abort on a fault or after ``timeout`` s (arm halted)."""
         ms = list(modules) if modules is not None else list(self.module_ids)
-        deadline = time.monotonic() + timeout
+        clock = self.clock
+        deadline = clock.now() + timeout
         while True:
             words = self.states(ms)
             for m, w in zip(ms, words, strict=True):
                 self._raise_if_fault(m, w)
             if all(p.motion_finished(w) for w in words):
                 return words
-            if time.monotonic() > deadline:
+            if clock.now() > deadline:
                 busy = [m for m, w in zip(ms, words, strict=True) if not p.motion_finished(w)]
                 self._fail(WaitTimeout(f"modules {busy} still moving after {timeout} s"))
-            time.sleep(self.options.poll_interval)
+            clock.sleep(self.options.poll_interval)
 
     def wait_home_end(self, module: int, timeout: float = 15.0) -> p.State:
         """``PCube_waitForHomeEnd``: poll until HOME and RAMP_END (reference §5.1); abort on
         a fault or after ``timeout`` (the IPA driver gives up after 15 s, §9.1)."""
-        deadline = time.monotonic() + timeout
+        clock = self.clock
+        deadline = clock.now() + timeout
         while True:
             word = self.state(module)
             self._raise_if_fault(module, word)
             if p.homing_finished(word):
                 return word
-            if time.monotonic() > deadline:
+            if clock.now() > deadline:
                 self._fail(WaitTimeout(f"module {module} did not finish homing in {timeout} s"))
-            time.sleep(self.options.poll_interval)
+            clock.sleep(self.options.poll_interval)
 
     def home_if_needed(self, module: int, timeout: float = 15.0) -> bool:
         """Home ``module`` if its HOME bit is clear, wait for the end (reference §9.1).
@@ -1133,4 +1153,4 @@ class CyclicStep:
                     pending -= 1
                     continue
             drv._frame_problem(msg, "waiting for the step ACKs")
-        self.timestamp = time.monotonic()
+        self.timestamp = drv.clock.now()

@@ -1,17 +1,18 @@
 """Errors of the PowerCube driver and simulator.
 
-Every error is a :class:`modelctl.errors.ModelctlError`: its message is one line that names
-the module, the command and what to do next, so the command line can print it and exit 2.
+Every error is a :class:`modelctl.seams.DeviceError` (the neutral contract module, so the
+driver depends on no other part of modelctl): its message is one line that names the
+module, the command and what to do next, so the command line can print it and exit 2.
 Faults seen on the bus (missing replies, module errors) end in a halted arm before they are
 raised; see ``docs/powercube-driver.md``.
 """
 
 from __future__ import annotations
 
-from modelctl.errors import ModelctlError
+from modelctl.seams import DeviceError
 
 
-class PowerCubeError(ModelctlError):
+class PowerCubeError(DeviceError):
     """Base class of every PowerCube driver error."""
 
 

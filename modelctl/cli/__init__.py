@@ -13,6 +13,7 @@ import sys
 from collections.abc import Sequence
 
 from modelctl.errors import ModelctlError
+from modelctl.seams import DeviceError
 
 #: Modules of this package that each add one or more sub-commands.
 COMMANDS: tuple[str, ...] = ("validate", "kin", "guard", "verify_spheres", "sim_arm")
@@ -39,7 +40,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.run(args))
-    except ModelctlError as exc:
+    except (ModelctlError, DeviceError) as exc:
         print(f"modelctl {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -57,6 +57,17 @@ class SimulatedArmSession:
         self.close()
 
 
+class _ClockAdapter:
+    """``now()``/``sleep(s)`` over a simulation clock: an object with both (e.g.
+    ``modelctl.clock.SimClock``) is used as it is; a bare ``now`` function sleeps in real
+    time."""
+
+    def __init__(self, clock: Callable[[], float]) -> None:
+        self.now = clock
+        owner = getattr(clock, "__self__", None)
+        self.sleep = getattr(owner, "sleep", None) or time.sleep
+
+
 def start_simulated_arm(
     channel: str | None = None,
     *,
@@ -81,7 +92,8 @@ def start_simulated_arm(
     if specs is None:
         specs = thesis_arm_specs(tuple(config.joint_ids), config.gripper_id)
     sim = SimulatedArm(bus_cfg, specs, clock=clock).start()
-    arm = PowerCubeArm(dataclasses.replace(config, init=bus_cfg))
+    arm = PowerCubeArm(dataclasses.replace(config, init=bus_cfg),
+                       clock=None if clock is time.monotonic else _ClockAdapter(clock))
     session = SimulatedArmSession(sim, arm, channel)
     if start:
         try:

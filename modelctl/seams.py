@@ -1,0 +1,164 @@
+"""The contracts between the parts of one teleoperation cycle (thesis Figure 5.1).
+
+master ──► strategy ──► smoothing ──► guard ──► arm ──► bus
+
+This module is neutral ground: it imports nothing of modelctl, of ``strategies`` or of
+``hardware``, so that every part depends on it and on nothing of the others. The
+interfaces are :class:`typing.Protocol` classes: a device satisfies one by having the
+methods, without importing or subclassing anything (the PowerCube adapter does so).
+
+Units are SI (m, rad, s) everywhere; devices convert at their edge (the Omni's mm).
+
+- :class:`Master` -- ``read() -> MasterState(time, joints, buttons)``.
+- :class:`Strategy` -- ``engage(master, slave)`` at the deadman press,
+  ``command(master, slave, dt) -> q``.
+- :class:`Arm` -- ``start()``, ``read()``, ``send(q, dt)``, ``cut()``, ``halt(reason)``,
+  ``close()``.
+- :class:`Clock` -- ``now()``, ``sleep_until(t)``: the one clock the loop owns.
+- :class:`DeviceError` -- the base of every error a device raises for a fault or a refused
+  command; its message is one line naming the problem and what to do.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+#: ``MasterState.buttons`` bit of the white stylus button (OpenHaptics HD_DEVICE_BUTTON_2,
+#: the near, light-grey one): the deadman. The arm moves only while it is held (§9.1).
+DEADMAN = 1 << 1
+#: ``MasterState.buttons`` bit of the blue stylus button (HD_DEVICE_BUTTON_1, the far,
+#: dark-grey one): cut, i.e. close the wire-cutter and reopen it (§9.1).
+CUT = 1 << 0
+
+
+class DeviceError(Exception):
+    """A device fault or a command refused by a device (bus, driver, master). The message
+    is one line that names the device, the problem and the fix."""
+
+
+@dataclass(slots=True)
+class MasterState:
+    """One reading of the master device.
+
+    ``time``: when the reading was taken, s, on the loop's clock. ``joints``: the master's
+    joint angles, rad, in the device's own convention (the Omni: θ1 … θ6 of thesis §3,
+    θ3 the absolute lower-arm angle). ``buttons``: bit mask of :data:`DEADMAN`, :data:`CUT`.
+    A master may return the same object from every ``read()`` and overwrite it: copy what
+    you keep (:meth:`copy`).
+    """
+
+    time: float
+    joints: np.ndarray
+    buttons: int = 0
+
+    @property
+    def deadman(self) -> bool:
+        return bool(self.buttons & DEADMAN)
+
+    @property
+    def cut(self) -> bool:
+        return bool(self.buttons & CUT)
+
+    def copy(self) -> MasterState:
+        return MasterState(self.time, self.joints.copy(), self.buttons)
+
+
+@dataclass(slots=True)
+class SlaveState:
+    """What a strategy may know of the arm in a cycle.
+
+    ``q``: the measured joint positions (model joint values), ``q_sent``: the last
+    configuration the guard let through (where the arm is going), ``clearance``: the
+    smallest margin of the obstacle rules (table, self-collision, scene obstacles) at
+    ``q_sent``, m (inf when there are none), ``time`` on the loop's clock.
+    """
+
+    time: float
+    q: np.ndarray
+    q_sent: np.ndarray
+    clearance: float = float("inf")
+    #: joint position limits of the model (lower, upper), rad or m
+    lower: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    upper: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+@runtime_checkable
+class Master(Protocol):
+    """A master device: the Phantom Omni, its simulation, a replayed recording, ..."""
+
+    #: number of joint angles in every reading
+    n_joints: int
+
+    def read(self) -> MasterState:
+        """The newest reading (never blocks for longer than a bounded time)."""
+        ...
+
+    def close(self) -> None:
+        ...
+
+
+@runtime_checkable
+class Strategy(Protocol):
+    """A command strategy (thesis §6): master state -> joint command of the next cycle."""
+
+    #: the name it is registered under (entry point group ``modelctl.strategies``)
+    name: str
+
+    def engage(self, master: MasterState, slave: SlaveState) -> None:
+        """The deadman was pressed: capture the master-slave offset (clutch)."""
+        ...
+
+    def command(self, master: MasterState, slave: SlaveState, dt: float) -> np.ndarray:
+        """The joint command for the next cycle (model joint values). The array may be
+        reused by the next call."""
+        ...
+
+
+class ArmState(Protocol):
+    """A reading of the arm: ``t`` (s, the clock of the arm's driver), ``q`` (model joint
+    values) and ``ok`` (no joint reports a fault)."""
+
+    @property
+    def t(self) -> float: ...
+
+    @property
+    def q(self) -> np.ndarray: ...
+
+    @property
+    def ok(self) -> bool: ...
+
+
+@runtime_checkable
+class Arm(Protocol):
+    """The slave arm. ``send`` and ``halt`` raise :class:`DeviceError` (after halting)."""
+
+    def start(self) -> None: ...
+
+    def read(self) -> ArmState: ...
+
+    def send(self, q: np.ndarray, dt: float) -> ArmState: ...
+
+    def cut(self) -> None:
+        """Start closing the tool and reopening it; returns at once."""
+        ...
+
+    @property
+    def cutting(self) -> bool: ...
+
+    def halt(self, reason: str) -> None: ...
+
+    def close(self) -> None: ...
+
+
+@runtime_checkable
+class Clock(Protocol):
+    """The loop's clock. ``now()`` in s; ``sleep_until(t)`` returns at ``t`` or later."""
+
+    def now(self) -> float: ...
+
+    def sleep(self, seconds: float) -> None: ...
+
+    def sleep_until(self, t: float) -> None: ...
