@@ -41,3 +41,26 @@ class Box:
         outside = np.linalg.norm(np.maximum(d, 0.0), axis=1)
         inside = np.minimum(d.max(axis=1), 0.0)
         return outside + inside
+
+    def closest(self, points: np.ndarray, distance: np.ndarray, normal: np.ndarray) -> None:
+        """For world points (N, 3): the signed distance (N,) and the unit gradient of it
+        (N, 3), the direction in which a point leaves the box fastest, written into
+        ``distance`` and ``normal``. Outside, the gradient points from the closest surface
+        point to the point; inside, along the normal of the nearest face."""
+        R, c, half = self.pose[:3, :3], self.pose[:3, 3], self.half
+        local = (points - c) @ R
+        d = np.abs(local) - half
+        out = np.maximum(d, 0.0)
+        dist_out = np.linalg.norm(out, axis=1)
+        inside = dist_out == 0.0
+        # outside: gradient = sign(local) * out / |out|
+        g = np.sign(local) * out
+        with np.errstate(invalid="ignore", divide="ignore"):
+            g = np.where(inside[:, None], 0.0, g / np.where(inside, 1.0, dist_out)[:, None])
+        if inside.any():
+            k = np.argmax(d[inside], axis=1)
+            gi = np.zeros((int(inside.sum()), 3))
+            gi[np.arange(len(k)), k] = np.sign(local[inside][np.arange(len(k)), k])
+            g[inside] = gi
+        distance[:] = np.where(inside, d.max(axis=1), dist_out)
+        normal[:] = g @ R.T

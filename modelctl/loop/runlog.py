@@ -1,0 +1,133 @@
+"""The run folder: a per-cycle CSV log, an event log and ``summary.json``.
+
+The loop fills one preallocated row per cycle (:meth:`RunLog.row`, :meth:`RunLog.commit`);
+full blocks of rows are formatted and written by a background thread, so the loop never
+waits for the disk. ``summary.json`` is written last (temporary file, then rename): a run
+folder without it is a session that did not end (the process died).
+
+``cycles.csv`` columns (SI units, rad, m, s):
+
+- ``t``: time on the loop's clock, s, from the session start;
+- ``master_j1`` … ``master_jN``: the master's joint angles, ``buttons`` (bit mask:
+  1 = cut, 2 = deadman), ``engaged`` (1 while the deadman holds the arm engaged);
+- ``strategy_q1`` …: the strategy's command; ``smoothed_q1`` …: after the EWMA (eq. 7.2);
+- ``status``: the guard's verdict (``accepted``, ``projected``, ``rejected_*``, ``held_*``,
+  or ``released`` while the deadman is up and the arm holds);
+- ``sent_q1`` …: the configuration sent to the arm; ``measured_q1`` …: the arm's measured
+  position (reported with the cycle's acknowledgements, i.e. before the step);
+- ``margin_<rule>``: every guard rule's margin (m or rad; negative = violated);
+- ``tip_x``, ``tip_y``, ``tip_z``: the measured cutter tip;
+- ``compute_us``: the cycle's compute time (master read to the command handed to the bus).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import queue
+import threading
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+_BLOCK = 512
+
+
+def write_json_atomic(path: Path, data: object) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w") as fh:
+        json.dump(data, fh, indent=2, allow_nan=False, default=_jsonable)
+        fh.write("\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def _jsonable(value: object) -> object:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"cannot write {type(value).__name__} to JSON")
+
+
+class RunLog:
+    """Per-cycle rows of ``columns`` (floats) plus a text ``status`` column."""
+
+    def __init__(self, folder: Path | None, columns: Sequence[str],
+                 status_names: Sequence[str]) -> None:
+        self.folder = folder
+        self.columns = tuple(columns)
+        self.status_index = self.columns.index("status")
+        self.status_names = tuple(status_names)
+        self._block = np.zeros((_BLOCK, len(self.columns)))
+        self._k = 0
+        self.rows = 0
+        self.events: list[dict[str, Any]] = []
+        self._queue: queue.Queue[np.ndarray | None] = queue.Queue()
+        self._thread: threading.Thread | None = None
+        self._error: BaseException | None = None
+        if folder is not None:
+            folder.mkdir(parents=True, exist_ok=False)
+            self._csv = (folder / "cycles.csv").open("w", newline="")
+            self._csv.write(",".join(self.columns) + "\n")
+            self._thread = threading.Thread(target=self._write, name="runlog", daemon=True)
+            self._thread.start()
+
+    def row(self) -> np.ndarray:
+        """This cycle's row, to fill in place."""
+        return self._block[self._k]
+
+    def commit(self) -> None:
+        self._k += 1
+        self.rows += 1
+        if self._k == _BLOCK:
+            self._flush()
+
+    def _flush(self) -> None:
+        if self._k and self._thread is not None:
+            self._queue.put(self._block[: self._k].copy())
+        self._k = 0
+
+    def event(self, t: float, kind: str, **data: Any) -> None:
+        """A session event (engage, release, cut, knock-over, halt)."""
+        self.events.append({"t": round(float(t), 6), "event": kind, **data})
+
+    def _write(self) -> None:
+        status = self.status_index
+        names = self.status_names
+        try:
+            while True:
+                block = self._queue.get()
+                if block is None:
+                    return
+                lines = []
+                for r in block:
+                    cells = [f"{v:.9g}" for v in r]
+                    cells[status] = names[int(r[status])]
+                    lines.append(",".join(cells))
+                self._csv.write("\n".join(lines) + "\n")
+        except BaseException as exc:  # reported by close()
+            self._error = exc
+
+    def close(self, summary: dict[str, Any] | None) -> None:
+        """Write what is left, the events and the summary."""
+        self._flush()
+        if self._thread is not None:
+            self._queue.put(None)
+            self._thread.join()
+            self._csv.close()
+            if self._error is not None:
+                raise OSError(f"writing {self.folder}/cycles.csv failed: {self._error}")
+            assert self.folder is not None
+            with (self.folder / "events.json").open("w") as fh:
+                json.dump(self.events, fh, indent=1, default=_jsonable)
+            if summary is not None:
+                write_json_atomic(self.folder / "summary.json", summary)
+
+    def abort(self) -> None:
+        with contextlib.suppress(Exception):
+            self.close(None)

@@ -1,0 +1,398 @@
+"""The teleoperation loop of thesis Figure 5.1, at a fixed rate, on one clock it owns.
+
+Each cycle: read the master → (deadman held) the strategy's command (§6) → the EWMA
+(eq. 7.2) → the safety guard (FK, table, spheres, stations, optional QP; §8) → the arm
+(one step command per joint on the bus) → the task (cuts, knock-overs) → the log. Every
+part is built once and handed in; the loop wires them together and allocates nothing per
+cycle that it can reuse.
+
+Fail safe: a stale, NaN or wrongly sized master reading, a driver error, a tracking error
+beyond its bound, too many missed deadlines (real time), a violation seen by the bus
+monitor, Ctrl-C or any unexpected error ends the session with a halted arm and a one-line
+reason (:class:`~modelctl.loop.halt.Halt`); nothing the guard did not pass is ever sent.
+
+The deadman (white button): the arm moves only while it is held; on release it holds where
+it was sent last; on the next press the strategy captures the master–slave offset again
+(clutching) and the smoothing restarts from the held configuration, so nothing jumps.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from modelctl.loop.halt import Halt
+from modelctl.loop.runlog import RunLog
+from modelctl.loop.settings import LoopSettings
+from modelctl.loop.timing import CycleTiming
+from modelctl.model import RobotModel, forward, frame_position
+from modelctl.safety.guard import SafetyGuard
+from modelctl.safety.verdict import Status
+from modelctl.scene.contact import ContactCheck
+from modelctl.scene.task import TaskState
+from modelctl.seams import Arm, Clock, DeviceError, Master, SlaveState, Strategy
+
+#: the ``status`` written while the deadman is released (the arm holds, nothing judged)
+RELEASED = "released"
+STATUS_NAMES: tuple[str, ...] = (*(s.value for s in Status), RELEASED)
+_STATUS_CODE = {name: float(k) for k, name in enumerate(STATUS_NAMES)}
+#: rules whose margin is a distance to an obstacle (used for the strategies' clearance)
+_OBSTACLE_RULES = ("table", "self_collision")
+
+
+class Smoother(Protocol):
+    """What the loop needs of the smoothing (eq. 7.2): ``reset(q)`` and ``step(u) -> q``."""
+
+    def reset(self, q: np.ndarray) -> None: ...
+
+    def step(self, u: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass
+class LoopParts:
+    """Everything a session is made of, built once (see :mod:`modelctl.loop.session`)."""
+
+    model: RobotModel
+    guard: SafetyGuard
+    strategy: Strategy
+    smoother: Smoother
+    master: Master
+    arm: Arm
+    clock: Clock
+    settings: LoopSettings = field(default_factory=LoopSettings)
+    task: TaskState | None = None
+    contact: ContactCheck | None = None
+    monitor: Any = None
+    tip_frame: str = "tcp"
+    log: RunLog | None = None
+    #: called after every cycle with (t, measured tip) — what an operator at the arm sees
+    observers: Sequence[Callable[[float, np.ndarray], None]] = ()
+    #: called once per cycle with the loop itself (progress line, live view); must not block
+    watchers: Sequence[Callable[[TeleopLoop], None]] = ()
+
+
+class TeleopLoop:
+    """Run with :meth:`run`; the result is :meth:`summary`."""
+
+    def __init__(self, parts: LoopParts) -> None:
+        self.p = parts
+        m = parts.model
+        nv = m.nv
+        self.nv = nv
+        self.ws = m.workspace()
+        self.tip_id = m.frame_id(parts.tip_frame)
+        self.q_sent = np.zeros(nv)
+        self.q_meas = np.zeros(nv)
+        self.q_start = np.zeros(nv)
+        self.q_cmd = np.zeros(nv)
+        self.q_prev = np.zeros(nv)
+        self.tip = np.zeros(3)
+        self.slave = SlaveState(0.0, self.q_meas, self.q_sent, math.inf,
+                                np.array(m.lower), np.array(m.upper))
+        names = parts.guard.verdict.rule_names
+        self._obstacles = np.array([k for k, n in enumerate(names)
+                                    if n in _OBSTACLE_RULES or n.startswith("station:")],
+                                   dtype=int)
+        self.timing = CycleTiming()
+        self.status_counts: dict[str, int] = {n: 0 for n in STATUS_NAMES}
+        self.cycles = 0
+        self.t0 = 0.0
+        self.t = 0.0
+        self.engaged = False
+        self._engaged_once: float | None = None
+        self._cut_was = False
+        self.halt: Halt | None = None
+        self.end_reason: str | None = None
+        self.min_guard_margin: dict[str, float] = {n: math.inf for n in names}
+        self.cuts = 0
+        self._master_n = parts.master.n_joints
+        self.master_joints = np.zeros(self._master_n)
+        self.buttons = 0
+        self.status = RELEASED
+        self.wall_s = 0.0
+
+    # -- life cycle ---------------------------------------------------------------------
+    def run(self, duration: float | None = None) -> dict[str, Any]:
+        """Run until the task is finished (and the operator done), ``duration`` s of loop
+        time pass, the master ends (a replay), or a halt. Returns :meth:`summary`."""
+        p = self.p
+        wall0 = time.perf_counter()
+        try:
+            try:
+                self._start()
+                self._cycles(duration)
+            except Halt as h:
+                self._halt(h)
+            except DeviceError as exc:
+                self._halt(Halt("driver", f"arm: {exc}"))
+            except KeyboardInterrupt:
+                self._halt(Halt("interrupted", "interrupted (Ctrl-C): the arm was halted"))
+            except Exception as exc:
+                self._halt(Halt("error", f"{type(exc).__name__}: {exc}"))
+                raise
+        finally:
+            self.wall_s = time.perf_counter() - wall0
+            summary = self.summary()
+            if p.log is not None:
+                p.log.close(summary)
+        return summary
+
+    def _start(self) -> None:
+        p = self.p
+        state = p.arm.read()
+        q = np.asarray(state.q, dtype=float)
+        if q.shape != (self.nv,) or not np.isfinite(q).all():
+            raise Halt("driver", f"the arm reports {q.tolist()}; expected {self.nv} finite "
+                       "joint positions")
+        self.q_meas[:] = q
+        self.q_sent[:] = q
+        self.q_start[:] = q
+        self.t0 = p.clock.now()
+        self._tip()
+
+    def _halt(self, h: Halt) -> None:
+        self.halt = h
+        self.end_reason = h.cause
+        # the driver halts the modules itself on its own faults and may refuse to talk
+        # again; the reason already recorded is the one to report
+        with contextlib.suppress(Exception):
+            self.p.arm.halt(h.message)
+        if self.p.log is not None:
+            self.p.log.event(self.t, "halt", cause=h.cause, message=h.message)
+
+    # -- the cycles ---------------------------------------------------------------------
+    def _cycles(self, duration: float | None) -> None:
+        p = self.p
+        s = p.settings
+        period = s.period
+        clock = p.clock
+        realtime = bool(getattr(clock, "realtime", False))
+        next_t = clock.now()
+        finished_at: float | None = None
+        while True:
+            start = clock.now()
+            c0 = time.perf_counter()
+            self._cycle(period)
+            compute = time.perf_counter() - c0
+            self.cycles += 1
+            next_t += period
+            missed = realtime and clock.now() > next_t
+            self.timing.record(start, self._compute_s if not missed else compute, missed)
+            if missed and self.timing.consecutive_misses >= s.deadline_misses:
+                raise Halt("deadline", f"{self.timing.consecutive_misses} missed deadlines in "
+                           f"a row at {s.rate_hz:g} Hz (the loop is too slow for its rate)")
+            for w in p.watchers:
+                w(self)
+            if p.monitor is not None and p.monitor.unsafe_commands:
+                reason = p.monitor.violations[0][1] if p.monitor.violations else "violation"
+                raise Halt("monitor", f"the bus monitor saw an unsafe command: {reason}")
+            self.t = clock.now() - self.t0
+            if duration is not None and self.t >= duration:
+                self.end_reason = "duration"
+                return
+            if getattr(p.master, "finished", False):
+                self.end_reason = "master_finished"
+                return
+            task_done = p.task is not None and p.task.finished
+            operator_done = getattr(p.master, "done", False)
+            if (task_done or operator_done) and not p.arm.cutting:
+                if finished_at is None:
+                    finished_at = self.t
+                elif self.t - finished_at >= s.settle_time:
+                    self.end_reason = "task_finished" if task_done else "operator_done"
+                    return
+            clock.sleep_until(next_t)
+
+    def _cycle(self, dt: float) -> None:
+        p = self.p
+        c0 = time.perf_counter()
+        t = p.clock.now()
+        ms = p.master.read()
+        joints = ms.joints
+        if joints.shape != (self._master_n,) or not np.isfinite(joints).all():
+            raise Halt("bad_master", f"master reading {np.asarray(joints).tolist()} is not "
+                       f"{self._master_n} finite joint angles")
+        age = t - ms.time
+        if not age <= p.settings.stale_timeout:
+            raise Halt("stale_master", f"the master reading is {age * 1e3:.1f} ms old (limit "
+                       f"{p.settings.stale_timeout * 1e3:.0f} ms): no fresh input")
+        self.master_joints[:] = joints
+        self.buttons = ms.buttons
+        slave = self.slave
+        slave.time = t
+        if ms.deadman:
+            if not self.engaged:
+                self.engaged = True
+                p.strategy.engage(ms, slave)
+                p.smoother.reset(self.q_sent)
+                if self._engaged_once is None:
+                    self._engaged_once = t
+                if p.log is not None:
+                    p.log.event(t - self.t0, "engage")
+            strat = p.strategy.command(ms, slave, dt)
+            smooth = p.smoother.step(strat)
+            cmd = self.q_cmd
+            cmd[:] = smooth
+            if self._engaged_once is not None and p.settings.blend_time > 0:
+                w = (t - self._engaged_once) / p.settings.blend_time
+                if w < 1.0:
+                    cmd -= self.q_start
+                    cmd *= max(w, 0.0)
+                    cmd += self.q_start
+            q_send, verdict = p.guard.filter(self.q_sent, cmd, dt)
+            self.status = verdict.status.value
+        else:
+            if self.engaged:
+                self.engaged = False
+                if p.log is not None:
+                    p.log.event(t - self.t0, "release")
+            strat = smooth = self.q_sent
+            q_send, verdict = self.q_sent, None
+            self.status = RELEASED
+        self.status_counts[self.status] += 1
+        self._compute_s = time.perf_counter() - c0
+        state = p.arm.send(q_send, dt)
+        q_prev_sent = self.q_prev
+        q_prev_sent[:] = self.q_sent
+        self.q_sent[:] = q_send
+        q_m = np.asarray(state.q, dtype=float)
+        if not np.isfinite(q_m).all():
+            raise Halt("driver", f"the arm reports non-finite positions {q_m.tolist()}")
+        self.q_meas[:] = q_m
+        err = np.abs(self.q_meas - q_prev_sent).max() if self.cycles else 0.0
+        if err > p.settings.tracking_error:
+            j = int(np.argmax(np.abs(self.q_meas - q_prev_sent)))
+            raise Halt("tracking", f"joint {p.model.joint_names[j]} is {err:.3f} from where it "
+                       f"was sent (limit {p.settings.tracking_error}): blocked arm or lagging "
+                       "module")
+        if verdict is not None:
+            margins = verdict.margins
+            if len(self._obstacles):
+                slave.clearance = float(np.min(margins[self._obstacles]))
+            for name, m in zip(verdict.rule_names, margins, strict=True):
+                if m < self.min_guard_margin[name]:
+                    self.min_guard_margin[name] = float(m)
+        self._tip()
+        self._task(t, ms.cut)
+        if p.monitor is not None:
+            p.monitor.poll()
+        for obs in p.observers:
+            obs(t, self.tip)
+        if p.log is not None:
+            self._log_row(t, strat, smooth, verdict)
+
+    def _tip(self) -> None:
+        m = self.p.model
+        forward(m, self.ws, self.q_meas)
+        self.tip[:] = frame_position(m, self.ws, self.tip_id)
+
+    def _task(self, t: float, cut: bool) -> None:
+        p = self.p
+        rising = cut and not self._cut_was
+        self._cut_was = cut
+        if rising and self.engaged and not p.arm.cutting:
+            p.arm.cut()
+            self.cuts += 1
+            if p.task is not None:
+                ev = p.task.cut(t - self.t0, self.tip)
+                if p.log is not None:
+                    p.log.event(t - self.t0, "cut", outcome=ev.outcome,
+                                station=ev.wire.station if ev.wire else None,
+                                wire=ev.wire.index if ev.wire else None,
+                                distance=ev.distance, tip=self.tip.tolist())
+        if p.task is not None and p.contact is not None:
+            for k in p.contact.touching(self.q_meas, p.task.standing):
+                name = p.task.scene.stations[k].name
+                p.task.knock_over(k)
+                if p.log is not None:
+                    p.log.event(t - self.t0, "knocked_over", station=name)
+
+    def _log_row(self, t: float, strat: np.ndarray, smooth: np.ndarray, verdict: Any) -> None:
+        log = self.p.log
+        assert log is not None
+        r = log.row()
+        nv, nm = self.nv, self._master_n
+        k = 0
+        r[k] = t - self.t0
+        k += 1
+        r[k:k + nm] = self.master_joints
+        k += nm
+        r[k] = self.buttons
+        r[k + 1] = 1.0 if self.engaged else 0.0
+        k += 2
+        r[k:k + nv] = strat
+        k += nv
+        r[k:k + nv] = smooth
+        k += nv
+        r[k] = _STATUS_CODE[self.status]
+        k += 1
+        r[k:k + nv] = self.q_sent
+        k += nv
+        r[k:k + nv] = self.q_meas
+        k += nv
+        nr = len(self.p.guard.verdict.rule_names)
+        r[k:k + nr] = verdict.margins if verdict is not None else np.nan
+        k += nr
+        r[k:k + 3] = self.tip
+        k += 3
+        r[k] = self._compute_s * 1e6
+        log.commit()
+
+    @staticmethod
+    def log_columns(model: RobotModel, master_joints: int, rule_names: Sequence[str]
+                    ) -> list[str]:
+        nv = model.nv
+        cols = ["t", *(f"master_j{i + 1}" for i in range(master_joints)), "buttons", "engaged",
+                *(f"strategy_q{i + 1}" for i in range(nv)),
+                *(f"smoothed_q{i + 1}" for i in range(nv)), "status",
+                *(f"sent_q{i + 1}" for i in range(nv)),
+                *(f"measured_q{i + 1}" for i in range(nv)),
+                *(f"margin_{n}" for n in rule_names), "tip_x", "tip_y", "tip_z", "compute_us"]
+        return cols
+
+    # -- the result ---------------------------------------------------------------------
+    def summary(self) -> dict[str, Any]:
+        p = self.p
+        task = p.task.summary() if p.task is not None else {
+            "wires_cut": 0, "wrong_wires_cut": 0, "stations_lost": 0, "stations": {}}
+        timing = self.timing.summary(p.settings.period)
+        mon = p.monitor
+        out: dict[str, Any] = {
+            "cycles": self.cycles,
+            "duration_s": round(self.t, 6),
+            "wall_s": round(self.wall_s, 3),
+            "wires_cut": task["wires_cut"],
+            "wrong_wires_cut": task["wrong_wires_cut"],
+            "stations_lost": task["stations_lost"],
+            "stations": task["stations"],
+            "cuts": self.cuts,
+            "status_counts": {k: v for k, v in self.status_counts.items() if v},
+            "unsafe_commands": int(mon.unsafe_commands) if mon is not None else None,
+            "commands_judged_by_monitor": int(mon.commands_judged) if mon is not None else None,
+            "min_table_clearance_m": _finite_or_none(mon.min_table_clearance)
+            if mon is not None else None,
+            "min_self_distance_m": _finite_or_none(mon.min_self_distance)
+            if mon is not None else None,
+            "min_obstacle_distance_m": _finite_or_none(getattr(mon, "min_obstacle_distance",
+                                                               math.inf))
+            if mon is not None else None,
+            "min_guard_margin": {k: _finite_or_none(v) for k, v in self.min_guard_margin.items()},
+            "cycle_compute_us": timing["cycle_compute_us"],
+            "period_jitter_us": timing["period_jitter_us"],
+            "deadline_misses": timing["deadline_misses"],
+            "rate_hz": p.settings.rate_hz,
+            "end": self.end_reason,
+            "halt": None if self.halt is None else {"cause": self.halt.cause,
+                                                   "message": self.halt.message},
+        }
+        return out
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if x is not None and math.isfinite(x) else None

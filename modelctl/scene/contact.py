@@ -1,0 +1,87 @@
+"""Does the arm touch a station? Exact geometry (coal) with a bounding-sphere broad phase.
+
+Thesis §9.1: touching the angled or the vertical station knocks it over. This is the
+task's physics, judged on the *measured* configuration with the URDF's collision geometry
+(never the guard's spheres). Built once; :meth:`ContactCheck.touching` is called every
+cycle and runs coal only for the arm objects whose bounding sphere reaches a station's.
+"""
+
+from __future__ import annotations
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from modelctl.model import RobotModel
+from modelctl.scene.station import Station
+
+
+def _bounding_radius(geom: coal.CollisionGeometry) -> tuple[np.ndarray, float]:
+    """Centre (in the object's frame) and radius of a sphere enclosing ``geom``."""
+    geom.computeLocalAABB()
+    lo, hi = np.asarray(geom.aabb_local.min_), np.asarray(geom.aabb_local.max_)
+    return (lo + hi) / 2.0, float(np.linalg.norm(hi - lo) / 2.0)
+
+
+class ContactCheck:
+    """Contacts between the arm's moving collision objects and the stations' boxes."""
+
+    def __init__(self, model: RobotModel, stations: tuple[Station, ...],
+                 tolerance: float = 0.0) -> None:
+        self.model = model
+        self.ws = model.workspace()
+        self.tolerance = tolerance
+        geo = model.geometry
+        self._arm = [k for k, o in enumerate(geo.geometryObjects) if o.parentJoint > 0]
+        self._arm_bound = [_bounding_radius(geo.geometryObjects[k].geometry) for k in self._arm]
+        self._stations = stations
+        self._boxes: list[list[tuple[coal.Box, coal.Transform3s]]] = []
+        self._spheres: list[tuple[np.ndarray, float]] = []
+        for s in stations:
+            items = []
+            pts = []
+            for b in s.boxes:
+                tf = coal.Transform3s(np.ascontiguousarray(b.pose[:3, :3]),
+                                      np.ascontiguousarray(b.pose[:3, 3]))
+                items.append((coal.Box(*b.size), tf))
+                for sx in (-1, 1):
+                    for sy in (-1, 1):
+                        for sz in (-1, 1):
+                            pts.append(b.pose[:3, 3] + b.pose[:3, :3]
+                                       @ (np.array([sx, sy, sz]) * b.half))
+            pts_a = np.array(pts)
+            centre = pts_a.mean(axis=0)
+            self._spheres.append((centre, float(np.linalg.norm(pts_a - centre, axis=1).max())))
+            self._boxes.append(items)
+        self._request = coal.CollisionRequest()
+        self._request.enable_contact = True
+        self._request.security_margin = tolerance
+        self._result = coal.CollisionResult()
+
+    def touching(self, q: np.ndarray, active: np.ndarray) -> list[int]:
+        """Indices of the stations (where ``active``) that the arm at ``q`` touches."""
+        m, ws = self.model, self.ws
+        pin.forwardKinematics(m.pin, ws.data, m.to_pinocchio(q, ws.q_pin))
+        pin.updateGeometryPlacements(m.pin, ws.data, m.geometry, ws.geometry_data)
+        hits: list[int] = []
+        oMg = ws.geometry_data.oMg
+        geo = m.geometry.geometryObjects
+        for s, ((centre, radius), boxes) in enumerate(zip(self._spheres, self._boxes,
+                                                          strict=True)):
+            if not active[s]:
+                continue
+            for k, (local_c, r) in zip(self._arm, self._arm_bound, strict=True):
+                M = oMg[k]
+                c = M.rotation @ local_c + M.translation
+                if np.linalg.norm(c - centre) > radius + r + self.tolerance:
+                    continue
+                tf = coal.Transform3s(M.rotation, M.translation)
+                if any(self._collide(geo[k].geometry, tf, box, btf) for box, btf in boxes):
+                    hits.append(s)
+                    break
+        return hits
+
+    def _collide(self, a: coal.CollisionGeometry, ta: coal.Transform3s,
+                 b: coal.CollisionGeometry, tb: coal.Transform3s) -> bool:
+        self._result.clear()
+        return coal.collide(a, ta, b, tb, self._request, self._result) > 0

@@ -1,0 +1,91 @@
+"""A wire station as an obstacle of the safety guard (one :class:`StationRule` each).
+
+Through the Rule seam of ``modelctl.safety.rules``: every sphere of a moving link of the
+sphere model (§8.2) keeps ``margin`` from each of the station's boxes (signed distance of
+the centre minus the radius), and so does each point of the table rule (the cutter tip).
+The wires are not obstacles: the cutter must reach them. A station that has fallen over
+(``standing`` false) no longer constrains anything.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from modelctl.safety.rules.base import Rule
+from modelctl.safety.spheres import SphereModel
+from modelctl.safety.state import SafetyState
+from modelctl.safety.verdict import Status
+from modelctl.scene.station import Station
+
+#: the right-hand side written for a fallen station (no constraint, but finite for solvers)
+_FREE = 1e6
+
+
+class StationRule(Rule):
+    """Keep the arm ``margin`` (m) clear of ``station``'s plate and clamps."""
+
+    status = Status.REJECTED_RULE
+
+    def __init__(self, station: Station, spheres: SphereModel, n_points: int,
+                 margin: float, standing: np.ndarray, index: int) -> None:
+        self.station = station
+        self.name = f"station:{station.name}"
+        self.margin_m = margin
+        self._standing = standing          # shared with the task state, read each call
+        self._index = index
+        moving = np.flatnonzero(spheres.moving)
+        # rows of state.points: the moving spheres, then every table point
+        self._rows = np.concatenate([moving, spheres.size + np.arange(n_points)]).astype(int)
+        self._radius = np.concatenate([spheres.radii[moving], np.zeros(n_points)]) + margin
+        self.rows = len(self._rows)
+        self._names = tuple(spheres.names[k] for k in moving) + tuple(
+            f"point {k}" for k in range(n_points))
+        nb = len(station.boxes)
+        self._d = np.empty((nb, self.rows))
+        self._n = np.empty((nb, self.rows, 3))
+        self._m = np.empty(self.rows)
+
+    @property
+    def standing(self) -> bool:
+        return bool(self._standing[self._index])
+
+    def _evaluate(self, state: SafetyState) -> np.ndarray:
+        pts = state.points[self._rows]
+        for b, box in enumerate(self.station.boxes):
+            box.closest(pts, self._d[b], self._n[b])
+        np.subtract(self._d.min(axis=0), self._radius, out=self._m)
+        return self._m
+
+    def margin(self, state: SafetyState) -> float:
+        if not self.standing:
+            return np.inf
+        return float(self._evaluate(state).min())
+
+    def detail(self, state: SafetyState) -> str:
+        m = self._evaluate(state)
+        k = int(np.argmin(m))
+        b = int(np.argmin(self._d[:, k]))
+        return (f"{self._names[k]} {m[k] + self.margin_m:.4f} m from "
+                f"{self.station.boxes[b].name} (keep {self.margin_m:.4f} m)")
+
+    def pair(self, state: SafetyState) -> str | None:
+        m = self._evaluate(state)
+        k = int(np.argmin(m))
+        box = self.station.boxes[int(np.argmin(self._d[:, k]))]
+        return f"{self._names[k].split('/')[0]}-{box.name}"
+
+    def linearize(self, state: SafetyState, G: np.ndarray, h: np.ndarray, tighten: float
+                  ) -> None:
+        if not self.standing:
+            G[:] = 0.0
+            h[:] = _FREE
+            return
+        # margin_k + n_k . J_k dq >= tighten  <=>  -(n_k J_k) dq <= margin_k - tighten
+        m = self._evaluate(state)
+        state.ensure_jacobians()
+        nearest = np.argmin(self._d, axis=0)
+        normals = self._n[nearest, np.arange(self.rows)]
+        J = state.point_jacobians[self._rows]
+        np.einsum("ki,kij->kj", normals, J, out=G)
+        np.negative(G, out=G)
+        np.subtract(m, tighten, out=h)
