@@ -1,0 +1,189 @@
+"""A simulated Phantom Omni: the §3 kinematic model, its joint ranges, two stylus buttons.
+
+Whoever drives it (a test, a scripted operator) poses it, and the loop reads it on the
+loop's clock (:class:`modelctl.clock.SimClock` in simulation, so a session is
+deterministic and runs faster than real time):
+
+- :meth:`SimOmni.set_joints` -- six raw angles θ1 … θ6 (or three armature angles θ1 … θ3),
+- :meth:`SimOmni.set_stylus` -- the stylus point P (gimbal centre), m, in the OpenHaptics
+  device frame (x right, y up, z toward the user), solved by the closed-form IK of
+  eq. 3.2–3.11 (``modelctl.kinematics.omni.ik_batch``);
+- :meth:`SimOmni.press`, :meth:`SimOmni.release`, :meth:`SimOmni.set_buttons` -- the
+  bit mask of :data:`modelctl.seams.DEADMAN` (white, button 2) and :data:`~modelctl.seams.CUT`
+  (blue/grey, button 1).
+
+Joint targets are clamped into the ranges of device-facts §6.4 (:mod:`.omni_ranges`), as the
+mechanical stops would hold the real arm; the setters return whether they clamped. A point
+out of the armature's reach is first pulled onto the reach sphere about the shoulder, along
+the line to the shoulder. :meth:`SimOmni.stylus` gives P back by the FK of eq. 3.1.
+
+Convention: ``read().joints`` is the raw convention of :class:`modelctl.seams.MasterState`
+for the Omni, θ1 waist, θ2 shoulder, θ3 the ABSOLUTE lower-arm angle, θ4 … θ6 gimbal yaw,
+pitch, roll (Touch convention), rad; it is held internally in the same convention, so
+nothing is converted. SI units throughout: the device's millimetres appear nowhere here.
+
+Optional sensor realism (off by default; device-facts §6.4, status U/I): the armature
+angles are quantised to ``quantum`` rad (≈ 4e-4 rad, the 0.055 mm resolution at the 135 mm
+links), and the gimbal angles get Gaussian noise of ``gimbal_noise`` rad (≈ 1e-3 rad, the
+potentiometers) from a seeded :class:`numpy.random.Generator`, one draw per ``read()``: the
+same seed and the same sequence of calls give the same readings.
+
+Depends only on ``modelctl.seams`` and the pure-numpy ``modelctl.kinematics.omni``.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+
+from modelctl.kinematics.omni import THESIS, OmniGeometry, fk, ik_batch
+from modelctl.seams import Clock, MasterState
+
+from .errors import MasterInputError
+from .omni_ranges import HOME, TOUCH_RANGES, OmniRanges
+
+#: armature quantisation of the realistic simulation, rad (device-facts §6.4)
+QUANTUM = 4e-4
+#: gimbal noise (standard deviation) of the realistic simulation, rad (device-facts §6.4)
+GIMBAL_NOISE = 1e-3
+#: the highest button mask OpenHaptics reports (HD_DEVICE_BUTTON_1 … _4)
+MAX_BUTTONS = 0xF
+
+
+class SimOmni:
+    """A simulated Omni on ``clock``. ``realistic=True`` turns on the default quantisation
+    and gimbal noise (or give ``quantum`` / ``gimbal_noise`` in rad)."""
+
+    n_joints = 6
+
+    def __init__(self, clock: Clock, *, theta: object = HOME, buttons: int = 0,
+                 ranges: OmniRanges = TOUCH_RANGES, geometry: OmniGeometry = THESIS,
+                 realistic: bool = False, quantum: float | None = None,
+                 gimbal_noise: float | None = None, seed: int = 0) -> None:
+        self._clock = clock
+        self.ranges = ranges
+        self.geometry = geometry
+        self.quantum = float(QUANTUM if quantum is None and realistic else quantum or 0.0)
+        self.gimbal_noise = float(GIMBAL_NOISE if gimbal_noise is None and realistic
+                                  else gimbal_noise or 0.0)
+        if not (self.quantum >= 0 and self.gimbal_noise >= 0):
+            raise MasterInputError("simulated Omni: quantum and gimbal_noise must be >= 0 rad")
+        self._rng = np.random.default_rng(seed)
+        self._lock = threading.Lock()
+        self._theta = np.empty(6)
+        self._buttons = 0
+        self._noise = np.empty(3)
+        self._state = MasterState(0.0, np.empty(6), 0)
+        self._shoulder = np.array([0.0, geometry.L3, -geometry.L4])
+        self.set_joints(theta)
+        self.set_buttons(buttons)
+
+    # -- posing ---------------------------------------------------------------------------
+    def set_joints(self, theta: object) -> bool:
+        """Set θ1 … θ6 (raw, θ3 absolute), or θ1 … θ3 keeping the gimbal; rad. Returns True
+        when a value was clamped into the ranges."""
+        t = np.asarray(theta, dtype=float)
+        if t.shape not in ((6,), (3,)) or not np.all(np.isfinite(t)):
+            raise MasterInputError(
+                f"simulated Omni: joints must be 3 or 6 finite angles in rad, got {t.tolist()}")
+        with self._lock:
+            target = self._theta.copy()
+            target[:t.shape[0]] = t
+            _, clamped = self.ranges.clamp(target, out=self._theta)
+        return clamped
+
+    def set_stylus(self, p: object) -> bool:
+        """Put the stylus point P at ``p`` (x, y, z), m, device frame, by the IK of
+        eq. 3.2–3.11; the gimbal keeps its angles. Returns True when the point was out of
+        reach or the solution was clamped into the joint ranges (then :meth:`stylus`
+        tells where P went)."""
+        arr = np.asarray(p, dtype=float)
+        if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+            raise MasterInputError(
+                f"simulated Omni: the stylus point must be 3 finite numbers (x, y, z in m), "
+                f"got {arr.tolist()}")
+        g = self.geometry
+        d = arr - self._shoulder
+        r = float(np.linalg.norm(d))
+        r_max = (g.L1 + g.L2) * (1 - 1e-9)
+        r_min = abs(g.L1 - g.L2) + 1e-9
+        pulled = False
+        if r > r_max or r < r_min:
+            direction = d / r if r > 0 else np.array([0.0, 0.0, 1.0])
+            arr = self._shoulder + direction * min(max(r, r_min), r_max)
+            pulled = True
+        theta, ok = ik_batch(arr, g)
+        if not ok:  # cannot happen after pulling onto the reach sphere; never pass NaN on
+            raise MasterInputError(f"simulated Omni: no IK solution for {arr.tolist()} m")
+        return self.set_joints(theta) or pulled
+
+    def set_buttons(self, mask: int) -> None:
+        """Set the whole button mask (bits :data:`~modelctl.seams.DEADMAN`,
+        :data:`~modelctl.seams.CUT`)."""
+        if isinstance(mask, bool) or not isinstance(mask, int | np.integer) \
+                or not 0 <= mask <= MAX_BUTTONS:
+            raise MasterInputError(
+                f"simulated Omni: buttons must be an integer mask 0 … {MAX_BUTTONS}, got {mask!r}")
+        with self._lock:
+            self._buttons = int(mask)
+
+    def press(self, bits: int) -> None:
+        """Press the buttons in ``bits`` (the others keep their state)."""
+        self.set_buttons(self._buttons | self._check_bits(bits))
+
+    def release(self, bits: int) -> None:
+        """Release the buttons in ``bits``."""
+        self.set_buttons(self._buttons & ~self._check_bits(bits))
+
+    @staticmethod
+    def _check_bits(bits: int) -> int:
+        if isinstance(bits, bool) or not isinstance(bits, int | np.integer) \
+                or not 0 <= bits <= MAX_BUTTONS:
+            raise MasterInputError(
+                f"simulated Omni: button bits must be an integer mask 0 … {MAX_BUTTONS}, "
+                f"got {bits!r}")
+        return int(bits)
+
+    # -- reading --------------------------------------------------------------------------
+    @property
+    def joints(self) -> np.ndarray:
+        """A copy of the exact (noise-free) raw angles θ1 … θ6, rad."""
+        with self._lock:
+            return self._theta.copy()
+
+    @property
+    def buttons(self) -> int:
+        return self._buttons
+
+    def stylus(self) -> np.ndarray:
+        """The stylus point P (3,), m, device frame, of the exact angles (eq. 3.1)."""
+        with self._lock:
+            return fk(self._theta[:3], self.geometry)
+
+    def reachable(self, p: object) -> np.ndarray | bool:
+        """The workspace check: can P = ``p`` (m) be reached inside the joint ranges?"""
+        return self.ranges.reachable(p, self.geometry)
+
+    def read(self) -> MasterState:
+        """The reading at the clock's now. The same :class:`MasterState` object is returned
+        and overwritten by every call (copy what you keep)."""
+        s = self._state
+        j = s.joints
+        with self._lock:
+            j[:] = self._theta
+            s.buttons = self._buttons
+            s.time = self._clock.now()
+        if self.quantum > 0:
+            a = j[:3]
+            np.divide(a, self.quantum, out=a)
+            np.rint(a, out=a)
+            np.multiply(a, self.quantum, out=a)
+        if self.gimbal_noise > 0:
+            self._rng.standard_normal(out=self._noise)
+            self._noise *= self.gimbal_noise
+            j[3:] += self._noise
+        return s
+
+    def close(self) -> None:
+        """Nothing to release."""
