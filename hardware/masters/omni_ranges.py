@@ -43,8 +43,9 @@ class OmniRanges:
     def clamp(self, theta: np.ndarray, out: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
         """Clamp six raw angles (θ3 absolute) into the ranges: ``(clamped, was_clamped)``.
 
-        θ2 is clamped first, then the relative elbow θ3 − θ2 against the clamped θ2, so the
-        result always satisfies :meth:`contains`.
+        θ2 is clamped first, then the relative elbow θ3 − θ2 against the clamped θ2: the
+        absolute θ3 keeps its value unless the relative elbow leaves its range. The result
+        always satisfies :meth:`contains`.
         """
         t = np.asarray(theta, dtype=float)
         if t.shape != (6,):

@@ -128,8 +128,8 @@ def read_replay_csv(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarra
         buttons[k] = _mask(p, lineno, cells[index["buttons"]])
         if k > 0 and times[k] <= times[k - 1]:
             raise MasterInputError(
-                f"{p}:{lineno}: time {times[k]!r} s does not increase (the previous sample is "
-                f"at {times[k - 1]!r} s); times must be strictly increasing")
+                f"{p}:{lineno}: time {float(times[k])!r} s does not increase (the previous "
+                f"sample is at {float(times[k - 1])!r} s); times must be strictly increasing")
     return times, joints, buttons
 
 

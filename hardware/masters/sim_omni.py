@@ -121,20 +121,21 @@ class SimOmni:
     def set_buttons(self, mask: int) -> None:
         """Set the whole button mask (bits :data:`~modelctl.seams.DEADMAN`,
         :data:`~modelctl.seams.CUT`)."""
-        if isinstance(mask, bool) or not isinstance(mask, int | np.integer) \
-                or not 0 <= mask <= MAX_BUTTONS:
-            raise MasterInputError(
-                f"simulated Omni: buttons must be an integer mask 0 … {MAX_BUTTONS}, got {mask!r}")
+        mask = self._check_bits(mask)
         with self._lock:
-            self._buttons = int(mask)
+            self._buttons = mask
 
     def press(self, bits: int) -> None:
         """Press the buttons in ``bits`` (the others keep their state)."""
-        self.set_buttons(self._buttons | self._check_bits(bits))
+        bits = self._check_bits(bits)
+        with self._lock:
+            self._buttons |= bits
 
     def release(self, bits: int) -> None:
         """Release the buttons in ``bits``."""
-        self.set_buttons(self._buttons & ~self._check_bits(bits))
+        bits = self._check_bits(bits)
+        with self._lock:
+            self._buttons &= ~bits
 
     @staticmethod
     def _check_bits(bits: int) -> int:
