@@ -190,14 +190,14 @@ class TeleopLoop:
             for w in p.watchers:
                 w(self)
             if p.monitor is not None and p.monitor.unsafe_commands:
-                reason = p.monitor.violations[0][1] if p.monitor.violations else "violation"
+                reason = p.monitor.violations[0].reason if p.monitor.violations else "?"
                 raise Halt("monitor", f"the bus monitor saw an unsafe command: {reason}")
             self.t = clock.now() - self.t0
             if duration is not None and self.t >= duration:
                 self.end_reason = "duration"
                 return
-            if getattr(p.master, "finished", False):
-                self.end_reason = "master_finished"
+            if getattr(p.master, "ended", False):
+                self.end_reason = "master_ended"
                 return
             task_done = p.task is not None and p.task.finished
             operator_done = getattr(p.master, "done", False)

@@ -28,11 +28,11 @@ from modelctl.seams import CUT, DEADMAN, MasterState
 
 
 class Hand(Protocol):
-    """What the operator holds: a simulated master it can set (a simulated Omni)."""
+    """What the operator holds: a simulated master it can set (a simulated Omni, whose
+    ``ranges.bounds()`` are those of θ1, θ2, the relative elbow θ3 − θ2, θ4 … θ6)."""
 
     n_joints: int
-    lower: np.ndarray
-    upper: np.ndarray
+    ranges: Any
 
     def set_joints(self, theta: np.ndarray) -> Any: ...
 
@@ -43,7 +43,8 @@ class Hand(Protocol):
     def close(self) -> None: ...
 
 
-#: armature joints the operator moves (θ1, θ2, θ3 of the Omni); the gimbal is held still
+#: armature joints the operator moves: θ1, θ2 and the relative elbow θ3 − θ2 of the Omni
+#: (the hand's natural coordinates: each has its own mechanical stop); the gimbal is held
 _ARM = 3
 #: the assumed lag between a stylus motion and the cutter answering it (smoothing,
 #: tracking), s; the learning pairs what it sees with what it did this long before
@@ -68,10 +69,14 @@ class ScriptedOperator:
         first = hand.read()
         self.home = first.joints.copy()
         self.joints = first.joints.copy()
-        self.s = self.joints[:_ARM].copy()          # the hand's intended armature joints
+        # the hand's intended armature joints (θ1, θ2, θ3 − θ2)
+        self.s = np.array([first.joints[0], first.joints[1],
+                           first.joints[2] - first.joints[1]])
+        self.home_s = self.s.copy()
         self.s_engage = self.s.copy()
-        self.lower = np.asarray(hand.lower, dtype=float)[:_ARM]
-        self.upper = np.asarray(hand.upper, dtype=float)[:_ARM]
+        lower, upper = hand.ranges.bounds()
+        self.lower = np.asarray(lower, dtype=float)[:_ARM]
+        self.upper = np.asarray(upper, dtype=float)[:_ARM]
         self.buttons = 0
         self.model = ResponseModel()
         self._tremor = np.zeros(_ARM)
@@ -136,7 +141,10 @@ class ScriptedOperator:
             self._tremor = a * self._tremor + np.sqrt(1 - a * a) * self.rng.normal(
                 0.0, self.skill.tremor, _ARM)
         np.clip(self.s, self.lower, self.upper, out=self.s)
-        self.joints[:_ARM] = self.s + self._tremor
+        hand = self.s + self._tremor
+        self.joints[0] = hand[0]
+        self.joints[1] = hand[1]
+        self.joints[2] = hand[1] + hand[2]
         self.hand.set_joints(self.joints)
         self.hand.set_buttons(self.buttons)
 
@@ -246,7 +254,7 @@ class ScriptedOperator:
             self._run_probe(t, dt, since)
         elif self.phase == "clutch":
             self._press(0)
-            if self._towards(self.home[:_ARM], dt) and since > 0.3:
+            if self._towards(self.home_s, dt) and since > 0.3:
                 self._press(DEADMAN)
                 self._go("engage", t)
         elif self.phase == "engage":

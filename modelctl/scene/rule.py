@@ -3,8 +3,8 @@
 Through the Rule seam of ``modelctl.safety.rules``: every sphere of a moving link of the
 sphere model (§8.2) keeps ``margin`` from each of the station's boxes (signed distance of
 the centre minus the radius), and so does each point of the table rule (the cutter tip).
-The wires are not obstacles: the cutter must reach them. A station that has fallen over
-(``standing`` false) no longer constrains anything.
+The wires are not obstacles: the cutter must reach them. A station knocked over stays an
+obstacle where it stood (nobody knows where it fell; the bus monitor keeps judging it too).
 """
 
 from __future__ import annotations
@@ -17,9 +17,6 @@ from modelctl.safety.state import SafetyState
 from modelctl.safety.verdict import Status
 from modelctl.scene.station import Station
 
-#: the right-hand side written for a fallen station (no constraint, but finite for solvers)
-_FREE = 1e6
-
 
 class StationRule(Rule):
     """Keep the arm ``margin`` (m) clear of ``station``'s plate and clamps."""
@@ -27,12 +24,10 @@ class StationRule(Rule):
     status = Status.REJECTED_RULE
 
     def __init__(self, station: Station, spheres: SphereModel, n_points: int,
-                 margin: float, standing: np.ndarray, index: int) -> None:
+                 margin: float) -> None:
         self.station = station
         self.name = f"station:{station.name}"
         self.margin_m = margin
-        self._standing = standing          # shared with the task state, read each call
-        self._index = index
         moving = np.flatnonzero(spheres.moving)
         # rows of state.points: the moving spheres, then every table point
         self._rows = np.concatenate([moving, spheres.size + np.arange(n_points)]).astype(int)
@@ -45,10 +40,6 @@ class StationRule(Rule):
         self._n = np.empty((nb, self.rows, 3))
         self._m = np.empty(self.rows)
 
-    @property
-    def standing(self) -> bool:
-        return bool(self._standing[self._index])
-
     def _evaluate(self, state: SafetyState) -> np.ndarray:
         pts = state.points[self._rows]
         for b, box in enumerate(self.station.boxes):
@@ -57,8 +48,6 @@ class StationRule(Rule):
         return self._m
 
     def margin(self, state: SafetyState) -> float:
-        if not self.standing:
-            return np.inf
         return float(self._evaluate(state).min())
 
     def detail(self, state: SafetyState) -> str:
@@ -76,10 +65,6 @@ class StationRule(Rule):
 
     def linearize(self, state: SafetyState, G: np.ndarray, h: np.ndarray, tighten: float
                   ) -> None:
-        if not self.standing:
-            G[:] = 0.0
-            h[:] = _FREE
-            return
         # margin_k + n_k . J_k dq >= tighten  <=>  -(n_k J_k) dq <= margin_k - tighten
         m = self._evaluate(state)
         state.ensure_jacobians()

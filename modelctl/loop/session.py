@@ -1,0 +1,259 @@
+"""A teleoperation session assembled from files and names: what ``modelctl teleop`` runs.
+
+:func:`build_session` reads the URDF, its ``.toml`` (limits, table, spheres, guard), its
+``.teleop.toml`` (loop, smoothing, strategies) and its ``.scene.toml`` (stations), builds
+each part once (model, guard with one rule per station, strategy plugin, smoothing,
+master, arm, bus monitor, run log) and wires them into a :class:`TeleopLoop`. Every
+problem with the input is found here, before anything moves or any file is written.
+
+With the simulated arm and a simulated master (``sim``, ``scripted``, ``replay:FILE``) all
+parts read one :class:`~modelctl.clock.SimClock`: the session runs as fast as the machine
+allows (``realtime=True`` paces it) and the same seed gives the same run, cycle for cycle.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import can
+
+from hardware.masters import open_master
+from hardware.masters.sim_omni import SimOmni
+from hardware.powercube import ArmConfig, DriverOptions, Limits, PowerCubeArm
+from hardware.powercube.budget import cycle_budget
+from hardware.powercube.sim import SimulatedArmSession, start_simulated_arm
+from modelctl.clock import RealClock, SimClock
+from modelctl.config import RobotConfig, load_config
+from modelctl.errors import ConfigError
+from modelctl.loop.runlog import RunLog
+from modelctl.loop.settings import LoopSettings
+from modelctl.loop.teleop import STATUS_NAMES, LoopParts, TeleopLoop
+from modelctl.model import RobotModel
+from modelctl.monitor.monitor import BusMonitor
+from modelctl.operator.scripted import ScriptedOperator
+from modelctl.operator.skill import OperatorSkill
+from modelctl.resources import ARM_URDF, shipped_urdf
+from modelctl.safety.guard import SafetyGuard
+from modelctl.scene.contact import ContactCheck
+from modelctl.scene.rule import StationRule
+from modelctl.scene.scene import Scene, scene_path_for
+from modelctl.scene.task import TaskState
+from modelctl.smoothing import EWMA
+from modelctl.teleop_settings import TeleopSettings, load_teleop_settings
+from strategies.registry import create as create_strategy
+
+#: masters whose time the loop may simulate
+SIMULATED_MASTERS = ("sim", "scripted", "replay")
+#: the acceleration limit given to the driver when the URDF has none (rad/s², device-facts
+#: §6.1: the PowerCube modules' ramp acceleration)
+DEFAULT_ACCELERATION = 1.7
+
+
+@dataclass(frozen=True)
+class SessionOptions:
+    """What ``modelctl teleop`` lets a user choose (None: the file's or the default)."""
+
+    urdf: Path | None = None
+    strategy: str = "ppc"
+    master: str = "scripted"
+    arm: str = "sim"
+    scene: Path | None = None
+    no_scene: bool = False
+    qp: bool | None = None
+    solver: str | None = None
+    rate_hz: float | None = None
+    duration: float | None = None
+    seed: int = 0
+    realtime: bool = False
+    run_dir: Path | None = Path("runs")
+    run_name: str | None = None
+    skill: OperatorSkill | None = None
+    strategy_params: dict[str, Any] | None = None
+    smoothing_alpha: tuple[float, ...] | None = None
+    monitor: bool = True
+    #: simulated modules (``hardware.powercube.sim.ModuleSpec``), e.g. with faults
+    sim_specs: Any = None
+    #: called with the simulator once it runs (tests inject faults this way)
+    on_sim: Callable[[Any], None] | None = None
+
+
+@dataclass
+class Session:
+    """A built session: run it once (:meth:`run`), then :meth:`close` (a context manager)."""
+
+    options: SessionOptions
+    loop: TeleopLoop
+    model: RobotModel
+    config: RobotConfig
+    teleop: TeleopSettings
+    scene: Scene
+    task: TaskState
+    clock: Any
+    operator: ScriptedOperator | None = None
+    sim: SimulatedArmSession | None = None
+    run_dir: Path | None = None
+    _closers: list[Callable[[], None]] = field(default_factory=list)
+
+    def run(self) -> dict[str, Any]:
+        return self.loop.run(self.options.duration)
+
+    def close(self) -> None:
+        while self._closers:
+            with contextlib.suppress(Exception):
+                self._closers.pop()()
+
+    def __enter__(self) -> Session:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def host_limits(model: RobotModel) -> tuple[Limits, ...]:
+    """The driver's host limits from the model (one source of truth: the URDF)."""
+    out = []
+    for lo, hi, v in zip(model.lower, model.upper, model.velocity_limit, strict=True):
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            raise ConfigError(f"{model.urdf.path}: a joint without position limits cannot be "
+                              "driven by the PowerCube driver; give every joint a <limit>")
+        out.append(Limits(float(lo), float(hi), float(v), DEFAULT_ACCELERATION))
+    return tuple(out)
+
+
+def build_session(opts: SessionOptions) -> Session:
+    urdf = opts.urdf or shipped_urdf(ARM_URDF)
+    model = RobotModel.from_urdf(urdf)
+    config = load_config(model.urdf.path)
+    teleop = load_teleop_settings(model.urdf.path)
+    settings = LoopSettings.from_table(teleop.loop or None, teleop.path)
+    if opts.rate_hz is not None:
+        settings = dataclasses.replace(settings, rate_hz=opts.rate_hz)
+    where = teleop.where
+
+    # the scene and its stations (also obstacles of the guard)
+    table = config.safety.table if config.safety is not None else None
+    table_height = table.height if table is not None else 0.0
+    if opts.no_scene:
+        scene = Scene.empty()
+    else:
+        scene_file = opts.scene or scene_path_for(model.urdf.path)
+        scene = (Scene.load(scene_file, table_height)
+                 if opts.scene is not None or scene_file.exists() else Scene.empty())
+    task = TaskState(scene)
+    base_guard = SafetyGuard.from_config(model, config, qp=opts.qp, solver=opts.solver)
+    rules = []
+    if scene.stations:
+        if base_guard.spheres is None:
+            raise ConfigError(f"{config.path}: the scene has stations but the arm has no sphere "
+                              "model ([self_collision]); the guard cannot keep it clear of them")
+        n_points = len(base_guard.state.table_points)
+        rules = [StationRule(s, base_guard.spheres, n_points, scene.station_margin)
+                 for s in scene.stations]
+    guard = (SafetyGuard.from_config(model, config, qp=opts.qp, solver=opts.solver,
+                                     extra_rules=rules) if rules else base_guard)
+
+    # the strategy plugin and the smoothing
+    params = dict(teleop.strategy(opts.strategy))
+    if opts.strategy_params:
+        params.update(opts.strategy_params)
+    strategy = create_strategy(opts.strategy, model, params, where)
+    smoothing = dict(teleop.smoothing)
+    if opts.smoothing_alpha is not None:
+        smoothing["alpha"] = list(opts.smoothing_alpha)
+    smoother = EWMA.from_settings(smoothing, model.nv, where)
+
+    kind = opts.master.partition(":")[0]
+    simulated = opts.arm == "sim" and kind in SIMULATED_MASTERS
+    clock: Any = SimClock(pace=1.0 if opts.realtime else 0.0) if simulated else RealClock()
+    arm_config = ArmConfig(joint_ids=tuple(range(1, model.nv + 1)), gripper_id=model.nv + 1,
+                           joint_limits=host_limits(model), rate_hz=settings.rate_hz,
+                           options=DriverOptions(timeout=0.1))
+    _check_rate(settings, model.nv, opts.arm)
+
+    closers: list[Callable[[], None]] = []
+    try:
+        operator = None
+        if kind == "scripted":
+            hand = SimOmni(clock)
+            operator = ScriptedOperator(hand, clock, task, opts.skill, seed=opts.seed)
+            master: Any = operator
+        else:
+            master = open_master(opts.master, clock=clock)
+            closers.append(master.close)
+        sim = None
+        monitor = None
+        if opts.arm == "sim":
+            sim = start_simulated_arm(config=arm_config, clock=clock.now, specs=opts.sim_specs)
+            closers.append(sim.close)
+            arm: Any = sim.arm
+            if opts.on_sim is not None:
+                opts.on_sim(sim.sim)
+            if opts.monitor:
+                bus = can.Bus(interface="virtual", channel=sim.channel)
+                closers.append(bus.shutdown)
+                monitor = BusMonitor(bus, model, joint_ids=arm_config.joint_ids,
+                                     table_height=table_height if table is not None else None,
+                                     obstacles=scene.obstacles)
+        else:
+            arm = PowerCubeArm(dataclasses.replace(arm_config, init=opts.arm,
+                                                   options=DriverOptions()))
+            arm.start()
+            closers.append(arm.close)
+        run_dir = None
+        log = None
+        if opts.run_dir is not None:
+            name = opts.run_name or (time.strftime("%Y%m%d-%H%M%S")
+                                     + f"-{opts.strategy}-seed{opts.seed}")
+            run_dir = _fresh(opts.run_dir / name)
+            columns = TeleopLoop.log_columns(model, master.n_joints, guard.verdict.rule_names)
+            log = RunLog(run_dir, columns, STATUS_NAMES)
+        tip = (config.model.cutter_frame or config.model.tool_frame)
+        contact = ContactCheck(model, scene.stations) if scene.stations else None
+        observers = [operator.observe] if operator is not None else []
+        parts = LoopParts(model=model, guard=guard, strategy=strategy, smoother=smoother,
+                          master=master, arm=arm, clock=clock, settings=settings, task=task,
+                          contact=contact, monitor=monitor, tip_frame=tip, log=log,
+                          observers=observers)
+        loop = TeleopLoop(parts)
+    except BaseException:
+        for c in reversed(closers):
+            with contextlib.suppress(Exception):
+                c()
+        raise
+    session = Session(opts, loop, model, config, teleop, scene, task, clock, operator, sim,
+                      run_dir)
+    session._closers = closers
+    return session
+
+
+def _fresh(path: Path) -> Path:
+    """``path``, or ``path-2``, ``path-3`` … if it exists."""
+    candidate, k = path, 2
+    while candidate.exists():
+        candidate = path.with_name(f"{path.name}-{k}")
+        k += 1
+    return candidate
+
+
+def _check_rate(settings: LoopSettings, n_joints: int, arm: str) -> None:
+    """The loop rate against the bus budget (worst case, 1 Mbit/s unless the init string
+    says otherwise); above the bus's capacity is an error, not a warning."""
+    bitrate = 1_000_000
+    if arm != "sim" and "," in arm:
+        with contextlib.suppress(ValueError):
+            bitrate = int(arm.rsplit(",", 1)[1]) * 1000
+    b = cycle_budget(n_joints, bitrate)
+    if settings.rate_hz > b.max_rate_hz:
+        raise ConfigError(f"loop rate {settings.rate_hz:g} Hz is above what the "
+                          f"{bitrate // 1000} kbit/s bus carries for {n_joints} joints "
+                          f"({b.max_rate_hz:.0f} Hz at most, {b.recommended_rate_hz:.0f} Hz "
+                          "recommended); lower --rate or [loop] rate_hz")
+
+
