@@ -1,0 +1,274 @@
+"""What the bus commands: per joint module, the latest commanded motion, decoded from frames.
+
+:class:`CommandDecoder` reads every frame a python-can bus delivers (host requests on
+``0x0E0 + id``, module replies on ``0x0A0 + id``, broadcasts on ``0x100``; protocol reference
+§1, §2, §4, §6) and keeps, per watched module:
+
+- the commanded motion: a step ``0B 06/10 <f32 pos> <u16 ms>`` (target and step time), a
+  ramp / position move ``0B 04/0E <f32 pos>`` (target; its speed is the ramp velocity the
+  bus set with ``08 4F <f32>`` or read back with ``0A 4F``, if seen), a velocity move
+  ``0B 07/11 <f32 v>`` ("velocity mode"), or a motion it cannot judge (current, increments);
+- the position the module reported: the extended motion ACK ``0B mm <f32 pos-before> <short>
+  <dio>`` (the position when the module accepted the command, reference §6.2) and the
+  position reads ``0A 3C <f32>`` / ``0A 62 <f32> <short> <dio>``;
+- halts and resets (unicast ``02``/``00``, broadcast ``02``/``00`` on 0x100): after HALT a
+  module accepts no motion until RESET (reference §9.3, C), so motion frames to a halted
+  module are counted (:attr:`ignored_while_halted`) but not taken as commands;
+- whether the module runs synchronised motion (``SYNC_MOTION`` in ``ACT_CONFIG`` 0x39, from
+  ``08 39 <u32>`` writes and ``0A 39`` replies, reference §4.3).
+
+When is a command complete (:meth:`decode` returns True)? A module without sync motion
+moves as soon as it gets a motion frame, so that frame completes a command. Modules with
+sync motion start together on the start broadcast ``0F``; their command is complete when
+every sync module has a new motion frame (the driver then still collects the ACKs before
+it broadcasts ``0F``, which gives the monitor time to halt before the motion starts), or at
+the ``0F`` itself if some of them got none. A module whose sync state was never seen on the
+bus is treated as without sync motion (judged at its frame: earliest, so safest). The
+positions are module values; the monitor maps them to model joint values.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from collections.abc import Sequence
+from enum import IntEnum
+
+from hardware.powercube import protocol as p
+
+_F32 = struct.Struct("<f").unpack_from
+_STEP = struct.Struct("<fH").unpack_from
+_U32 = struct.Struct("<I").unpack_from
+_NAN = math.nan
+
+
+class Mode(IntEnum):
+    """The kind of the latest command of a module."""
+
+    NONE = 0  # no motion command since the last reset (the module holds its position)
+    STEP = 1  # FSTEP / FSTEP_EXT: target in a given time
+    RAMP = 2  # FRAMP / FRAMP_EXT: target at the ramp velocity
+    VELOCITY = 3  # FVEL / FVEL_EXT: keeps moving until the next command
+    UNJUDGEABLE = 4  # current or increment motions: no position target the monitor knows
+
+
+_MOTION_MODE = {
+    p.Motion.FSTEP: Mode.STEP, p.Motion.FRAMP: Mode.RAMP, p.Motion.FVEL: Mode.VELOCITY,
+    p.Motion.FCUR: Mode.UNJUDGEABLE, p.Motion.IRAMP: Mode.UNJUDGEABLE,
+    p.Motion.ISTEP: Mode.UNJUDGEABLE, p.Motion.IVEL: Mode.UNJUDGEABLE,
+    p.Motion.ICUR: Mode.UNJUDGEABLE,
+}
+
+
+class CommandDecoder:
+    """Per-module commanded state from the frames of one bus (see the module docstring).
+
+    The per-module values are plain lists indexed like ``joint_ids`` (module ids 1…31);
+    frames of other modules are counted in :attr:`foreign` and otherwise ignored.
+    """
+
+    def __init__(self, joint_ids: Sequence[int]) -> None:
+        ids = tuple(int(j) for j in joint_ids)
+        if not ids:
+            raise ValueError("the monitor needs at least one joint module id")
+        for j in ids:
+            p.check_module_id(j)
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"joint module ids {list(ids)} contain duplicates")
+        self.joint_ids = ids
+        n = self.n = len(ids)
+        self._index = [-1] * 32
+        for i, j in enumerate(ids):
+            self._index[j] = i
+        #: commanded target position (module units) of STEP/RAMP, NaN if none
+        self.target = [_NAN] * n
+        #: step time of the latest STEP (s)
+        self.step_time = [_NAN] * n
+        #: commanded velocity of the latest VELOCITY command (module units/s)
+        self.velocity = [0.0] * n
+        self.mode = [Mode.NONE] * n
+        #: motion id (byte 1) of the latest command
+        self.motion = [0] * n
+        #: last position the module reported (ACK or position read), NaN if none
+        self.measured = [_NAN] * n
+        #: the last ACK answered the latest command (so ``measured`` is where it started)
+        self.ack_fresh = [False] * n
+        #: target of the module at the last judgement (the velocity reference), NaN if none
+        self.judged = [_NAN] * n
+        #: a command arrived since the last judgement
+        self.fresh = [False] * n
+        self.halted = [False] * n
+        #: SYNC_MOTION as seen on the bus; None: never seen
+        self.sync: list[bool | None] = [None] * n
+        #: ramp velocity set or read on the bus (module units/s), NaN if never seen
+        self.ramp_vel = [_NAN] * n
+        self.frames = 0
+        self.commands = 0
+        self.starts = 0
+        self.halts = 0
+        self.resets = 0
+        self.foreign = 0
+        self.malformed = 0
+        self.ignored_while_halted = 0
+        #: index of the module of the latest command (or -1)
+        self.last = -1
+
+    # -- frames ------------------------------------------------------------------------------
+
+    def decode(self, arb: int, data: bytes | bytearray) -> bool:
+        """Take one standard data frame; True when a complete command is now on the bus
+        (see the module docstring) and the commanded configuration should be judged."""
+        self.frames += 1
+        if arb == p.ID_ALL:
+            return self._broadcast(data)
+        base = arb & p.ID_BASE_MASK
+        i = self._index[arb - base] if arb - base < 32 else -1
+        if base == p.ID_PUT:
+            if i < 0:
+                self.foreign += 1
+                return False
+            return self._request(i, data)
+        if base == p.ID_ACK:
+            if i < 0:
+                self.foreign += 1
+            else:
+                self._reply(i, data)
+            return False
+        if base != p.ID_GET:
+            self.foreign += 1
+        return False
+
+    def _broadcast(self, data: bytes | bytearray) -> bool:
+        if not data:
+            self.malformed += 1
+            return False
+        cmd = data[0]
+        if cmd == p.Cmd.START_MOVE:
+            self.starts += 1
+            return any(self.fresh)
+        if cmd == p.Cmd.HALT:
+            self.halts += 1
+            for i in range(self.n):
+                self._halt(i)
+        elif cmd == p.Cmd.RESET:
+            self.resets += 1
+            for i in range(self.n):
+                self._reset(i)
+        return False
+
+    def _request(self, i: int, data: bytes | bytearray) -> bool:
+        if not data:
+            self.malformed += 1
+            return False
+        cmd = data[0]
+        size = len(data)
+        if cmd == p.Cmd.SET_MOVE:
+            if size < 6:
+                self.malformed += 1
+                return False
+            return self._motion(i, data)
+        if cmd == p.Cmd.HALT and size == 1:
+            self.halts += 1
+            self._halt(i)
+        elif cmd == p.Cmd.RESET and size == 1:
+            self.resets += 1
+            self._reset(i)
+        elif cmd == p.Cmd.SET_PARAM and size >= 3:
+            self._param(i, data[1], data, 2)
+        return False
+
+    def _motion(self, i: int, data: bytes | bytearray) -> bool:
+        motion = data[1]
+        base = motion - p.EXTENDED_OFFSET if p.is_extended(motion) else motion
+        mode = _MOTION_MODE.get(base)
+        if mode is None:
+            self.malformed += 1
+            return False
+        if self.halted[i]:
+            self.ignored_while_halted += 1
+            return False
+        if mode is Mode.STEP:
+            if len(data) < 8:
+                self.malformed += 1
+                return False
+            pos, ms = _STEP(data, 2)
+            self.target[i] = pos
+            self.step_time[i] = ms / 1000.0
+        elif mode is Mode.RAMP:
+            self.target[i] = _F32(data, 2)[0]
+        elif mode is Mode.VELOCITY:
+            self.velocity[i] = _F32(data, 2)[0]
+        self.mode[i] = mode
+        self.motion[i] = motion
+        self.ack_fresh[i] = False
+        self.fresh[i] = True
+        self.commands += 1
+        self.last = i
+        if self.sync[i]:
+            # complete once every sync module has a new command (before the 0F)
+            return all(self.fresh[k] for k in range(self.n) if self.sync[k])
+        return True
+
+    def _reply(self, i: int, data: bytes | bytearray) -> None:
+        size = len(data)
+        if size < 2:
+            return
+        cmd = data[0]
+        if cmd == p.Cmd.SET_MOVE and size >= 8 and p.is_extended(data[1]):
+            self.measured[i] = _F32(data, 2)[0]
+            if data[1] == self.motion[i]:
+                self.ack_fresh[i] = True
+        elif cmd == p.Cmd.GET_PARAM:
+            param = data[1]
+            if param in (p.Param.ACT_FPOS, p.Param.ACT_FPOSSTATEDIO) and size >= 6:
+                self.measured[i] = _F32(data, 2)[0]
+            else:
+                self._param(i, param, data, 2)
+
+    def _param(self, i: int, param: int, data: bytes | bytearray, at: int) -> None:
+        if param == p.Param.ACT_CONFIG and len(data) >= at + 4:
+            self.sync[i] = bool(_U32(data, at)[0] & p.Config.SYNC_MOTION)
+        elif param == p.Param.ACT_FRAMPVEL and len(data) >= at + 4:
+            self.ramp_vel[i] = _F32(data, at)[0]
+
+    def _halt(self, i: int) -> None:
+        self.halted[i] = True
+        self._stop(i)
+
+    def _reset(self, i: int) -> None:
+        # RESET stops motion and clears HALT (reference §5.1)
+        self.halted[i] = False
+        self._stop(i)
+
+    def _stop(self, i: int) -> None:
+        # the module stops where it is: its configuration is its measured position
+        self.mode[i] = Mode.NONE
+        self.target[i] = _NAN
+        self.judged[i] = _NAN
+        self.fresh[i] = False
+        self.velocity[i] = 0.0
+
+    # -- the commanded configuration ----------------------------------------------------------
+
+    def halt_all(self) -> None:
+        """Record a HALT broadcast this node sent itself (a bus does not echo own frames)."""
+        self.halts += 1
+        for i in range(self.n):
+            self._halt(i)
+
+    def position(self, i: int) -> float:
+        """Commanded position of module ``i``: its target, else (no target, velocity mode,
+        stopped) its last reported position; NaN if neither is known."""
+        if self.mode[i] in (Mode.STEP, Mode.RAMP):
+            return self.target[i]
+        t = self.target[i] if self.mode[i] is Mode.VELOCITY else _NAN
+        m = self.measured[i]
+        return m if m == m else t
+
+    def mark_judged(self) -> None:
+        """The current commands have been judged: they become the velocity reference."""
+        for i in range(self.n):
+            if self.fresh[i]:
+                self.fresh[i] = False
+                if self.mode[i] in (Mode.STEP, Mode.RAMP):
+                    self.judged[i] = self.target[i]
