@@ -7,10 +7,16 @@ one and the cycle time, and returns the configuration to send and a :class:`Verd
 - a command that satisfies every rule (checked exactly: FK, spheres, table, limits,
   velocity) is sent as is;
 - otherwise, without the QP layer, q_prev is held and the verdict names the rule (and
-  for self-collision the sphere pair); with it, the command is projected onto the rules
-  linearised around q_prev, and the projected configuration is checked exactly again:
-  if it violates anything, or the QP has no solution, q_prev is held and the verdict
-  says why.
+  for self-collision the sphere pair); with it (:mod:`.projection`), the command is first
+  clipped into the exact box of the box rules (velocity, joint limits): if the clipped
+  command passes every rule exactly it is sent (it is then the closest safe
+  configuration). Else the clipped command is projected onto the rules linearised
+  around q_prev and the result is checked exactly again; if it fails, the step is halved
+  (up to :data:`BACKTRACK` times, each checked exactly), since from a safe q_prev a short
+  enough step along a first-order safe direction is safe. If nothing passes, or the
+  solver fails, q_prev is held and the verdict says why. From a safe q_prev the QP is
+  always feasible (dq = 0 satisfies it), so ``held_infeasible`` then means the solver
+  failed, and its detail says so.
 
 The guard is built once from a model and its configuration; each call allocates nothing
 it can reuse (the returned array and the verdict are overwritten by the next call).
@@ -26,6 +32,7 @@ import numpy as np
 from modelctl.config import RobotConfig
 from modelctl.errors import ConfigError, InputError
 from modelctl.model import RobotModel
+from modelctl.safety import kernels
 from modelctl.safety.projection import Projection
 from modelctl.safety.rules import JointLimits, Rule, SelfCollision, TableTop, VelocityLimits
 from modelctl.safety.settings import GuardSettings, SafetySettings
@@ -34,9 +41,8 @@ from modelctl.safety.state import SafetyState
 from modelctl.safety.verdict import Status, Verdict
 
 
-def _finite(x: np.ndarray) -> bool:
-    """All entries finite (no NaN, no infinity)."""
-    return bool(np.isfinite(x).all())
+#: how many times a projected step that fails the exact check is halved and checked again
+BACKTRACK = 5
 
 
 class SafetyGuard:
@@ -50,6 +56,11 @@ class SafetyGuard:
         self.state = SafetyState(model, spheres, point_frames)        # the candidate
         self.prev = SafetyState(model, spheres, point_frames)         # the QP's base point
         self._prev_valid = False
+        #: every rule accepts the QP's base configuration ``prev``
+        self._prev_safe = False
+        self._prev_margins = np.zeros(len(self.rules))
+        self._candidate = np.zeros(model.nv)
+        self._dq = np.zeros(model.nv)
         self.verdict = Verdict(tuple(r.name for r in self.rules))
         self.out = np.zeros(model.nv)
         self.projection = (Projection(model.nv, self.rules, self.settings, model.joint_names)
@@ -57,8 +68,15 @@ class SafetyGuard:
 
     @classmethod
     def from_config(cls, model: RobotModel, config: RobotConfig, qp: bool | None = None,
-                    solver: str | None = None) -> SafetyGuard:
-        """The guard of the configuration beside the URDF (``qp``/``solver`` override it)."""
+                    solver: str | None = None, extra_rules: Sequence[Rule] = ()
+                    ) -> SafetyGuard:
+        """The guard of the configuration beside the URDF (``qp``/``solver`` override it).
+
+        ``extra_rules`` (e.g. one per wire station of a scene) come after the built-in
+        rules, are checked exactly like them and enter the QP with their rows and boxes.
+        A rule that reads world points uses ``state.table_points`` (the ``[table] points``
+        frames) or its own kinematics.
+        """
         safety: SafetySettings = config.safety or SafetySettings()
         where = config.path or model.urdf.path
         spheres = (SphereModel.from_settings(model, safety.self_collision, config.path)
@@ -75,6 +93,7 @@ class SafetyGuard:
             rules.append(TableTop(safety.table.z_min, spheres, names))
         if spheres is not None:
             rules.append(SelfCollision(spheres, safety.guard.pairs_in_qp))
+        rules.extend(extra_rules)
         settings = safety.guard
         if qp is not None or solver is not None:
             settings = GuardSettings(qp=settings.qp if qp is None else qp,
@@ -117,7 +136,7 @@ class SafetyGuard:
                 ) -> tuple[np.ndarray, Verdict]:
         nv = self.model.nv
         q_prev = np.asarray(q_prev, dtype=float)
-        if q_prev.shape != (nv,) or not _finite(q_prev):
+        if q_prev.shape != (nv,) or not kernels.all_finite(q_prev):
             raise InputError(f"the previous safe configuration must be {nv} finite joint "
                              f"values, got {q_prev.tolist()}")
         v = self.verdict
@@ -134,7 +153,7 @@ class SafetyGuard:
             shape = "not numbers" if cmd is None else f"shape {cmd.shape}"
             v.status, v.detail = Status.HELD_BAD_INPUT, f"command is {shape}, needs ({nv},)"
             return self.out, v
-        if not _finite(cmd):
+        if not kernels.all_finite(cmd):
             v.status, v.detail = Status.HELD_BAD_INPUT, "command has NaN or infinite values"
             return self.out, v
 
@@ -150,20 +169,39 @@ class SafetyGuard:
             return self.out, v
 
         prev = self._prev_state(q_prev, dt)
-        dq = self.projection.step(prev, cmd)
+        proj = self.projection
+        if not proj.prepare(prev, cmd):
+            self._decide(self.state, first, Status.HELD_INFEASIBLE)
+            v.detail = f"{proj.failure} (command: {v.detail})"
+            return self.out, v
+        if proj.clipped:              # the clipped command may already be safe: send it
+            first = self._margins(self.state.evaluate(proj.target, q_prev, dt), v.margins)
+            if first < 0:
+                return self._projected(proj.target)
+        dq = proj.solve(prev, self._prev_safe)
         if dq is None:
             self._decide(self.state, first, Status.HELD_INFEASIBLE)
-            v.detail = f"{self.projection.failure} (command: {v.detail})"
+            v.detail = f"{proj.failure} (command: {v.detail})"
             return self.out, v
-        candidate = q_prev + dq
-        first = self._margins(self.state.evaluate(candidate, q_prev, dt), v.margins)
-        if first >= 0:
-            self._decide(self.state, first, Status.HELD_UNSAFE_SOLUTION)
-            return self.out, v
-        v.status = Status.PROJECTED
-        self.out[:] = candidate
-        self._remember(self.state)
+        self._dq[:] = dq
+        candidate = self._candidate
+        for _ in range(BACKTRACK + 1):
+            np.add(q_prev, self._dq, out=candidate)
+            first = self._margins(self.state.evaluate(candidate, q_prev, dt), v.margins)
+            if first < 0:
+                return self._projected(candidate)
+            if not self._prev_safe:
+                break                 # shorter steps cannot mend an unsafe start
+            self._dq *= 0.5
+        self._decide(self.state, first, Status.HELD_UNSAFE_SOLUTION)
         return self.out, v
+
+    def _projected(self, q: np.ndarray) -> tuple[np.ndarray, Verdict]:
+        """Send ``q`` (just checked exactly in ``self.state``) as the projected command."""
+        self.verdict.status = Status.PROJECTED
+        self.out[:] = q
+        self._remember(self.state)
+        return self.out, self.verdict
 
     # -- the QP's linearisation point -----------------------------------------------------
     def _remember(self, state: SafetyState) -> None:
@@ -172,11 +210,13 @@ class SafetyGuard:
             return
         self.prev, self.state = state, self.prev
         self._prev_valid = True
+        self._prev_safe = True        # it passed every rule
 
     def _prev_state(self, q_prev: np.ndarray, dt: float) -> SafetyState:
         if not (self._prev_valid and np.array_equal(self.prev.q, q_prev)):
             self.prev.evaluate(q_prev, q_prev, dt)
             self._prev_valid = True
+            self._prev_safe = self._margins(self.prev, self._prev_margins) < 0
         self.prev.q_prev[:] = q_prev
         self.prev.dt = dt
         return self.prev

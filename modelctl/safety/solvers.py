@@ -4,16 +4,25 @@ The problem has a fixed shape: n variables (the step dq), box bounds lb <= dq <=
 m inequality rows G dq <= h, objective 1/2 dq^T diag(w) dq + c^T dq. Only the numbers
 change between cycles, so a solver is built once for (n, m) and then updated:
 
-- ``osqp`` (default, the design card): OSQP's own interface, set up once with the full
-  dense sparsity pattern of [I; G]; each cycle updates q, l, u and the values of A, and
-  warm-starts from the last solution. Its default tolerance (1e-3) would overshoot limits
-  by about 1e-4, so the tolerances are tightened and the solution polished; the guard
-  still checks every result exactly.
+- ``daqp`` (default: the fastest that passes the exactness checks, see
+  docs/performance.md): DAQP's own ``daqp.Model``, set up once, then updated and solved
+  each cycle. It is a dual active-set method: for 5 variables and about 30 rows it
+  finishes in a few iterations with an exact (not approximate) active set. Each solve
+  starts from an empty active set: warm-starting from the last cycle's set was seen to
+  return "solved" for an infeasible problem after the bounds changed.
+- ``osqp``: OSQP's own interface, set up once with the full dense sparsity pattern of
+  [I; G]; each cycle updates q, l, u and the values of A, and warm-starts from the last
+  solution. Its default tolerance (1e-3) would overshoot limits by about 1e-4, so the
+  tolerances are tightened and the solution polished.
 - ``proxqp``: ProxSuite's dense ProxQP with box constraints, initialised once, then
   updated.
 - any other name qpsolvers knows (``daqp``, ``quadprog``, ...): solved through
   ``qpsolvers.solve_qp`` on preallocated arrays (those solvers have no persistent state
   to keep).
+
+Every answer is checked against the problem it solves (:meth:`QPSolver.solve` returns
+None when it violates a bound or a row by more than 100 times the tolerance), and the
+guard still checks the resulting configuration exactly.
 """
 
 from __future__ import annotations
@@ -25,6 +34,7 @@ import qpsolvers
 import scipy.sparse as sp
 
 from modelctl.errors import ConfigError
+from modelctl.safety import kernels
 
 
 class QPSolver(ABC):
@@ -37,10 +47,83 @@ class QPSolver(ABC):
         #: why the last solve failed ("" after a success)
         self.failure = ""
 
-    @abstractmethod
     def solve(self, w: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray,
               lb: np.ndarray, ub: np.ndarray) -> np.ndarray | None:
         """The minimiser, or None (and :attr:`failure` says why)."""
+        x = self._solve(w, c, G, h, lb, ub)
+        if x is None:
+            return None
+        if not kernels.all_finite(x):
+            self.failure = f"{self.name}: returned a non-finite solution"
+            return None
+        worst = kernels.violation(x, G, h, lb, ub)
+        if worst > 100.0 * self.tolerance:
+            self.failure = f"{self.name}: its solution violates a constraint by {worst:.2e}"
+            return None
+        self.failure = ""
+        return x
+
+    @abstractmethod
+    def _solve(self, w: np.ndarray, c: np.ndarray, G: np.ndarray, h: np.ndarray,
+               lb: np.ndarray, ub: np.ndarray) -> np.ndarray | None:
+        """The solver's own answer, or None with :attr:`failure` set."""
+
+
+#: DAQP's exit flags (daqp's documentation), for messages
+_DAQP_EXIT = {-1: "primal infeasible", -2: "cycling detected", -3: "unbounded",
+              -4: "iteration limit reached", -5: "non-convex problem",
+              -6: "initial active set overdetermined"}
+
+
+class DAQPSolver(QPSolver):
+    name = "daqp"
+
+    def __init__(self, n: int, m: int, tolerance: float) -> None:
+        super().__init__(n, m, tolerance)
+        import daqp
+
+        self._H = np.eye(n)
+        self._w = np.ones(n)
+        # DAQP's bounds: the first n entries are the box on x, the rest the rows of A
+        self._bu = np.full(n + m, 1e30)
+        self._bl = np.full(n + m, -1e30)
+        self._sense = np.zeros(n + m, dtype=np.int32)
+        self._A = np.zeros((m, n))
+        self._model = daqp.Model()
+        self._set_up = False
+        self._tol = tolerance
+
+    def _solve(self, w, c, G, h, lb, ub):
+        n = self.n
+        np.minimum(ub, 1e30, out=self._bu[:n])          # DAQP wants finite bounds
+        np.maximum(lb, -1e30, out=self._bl[:n])
+        self._bu[n:] = h
+        self._sense[:] = 0                           # cold start: see the module docstring
+        if not self._set_up:
+            np.fill_diagonal(self._H, w)
+            self._w[:] = w
+            self._A[:] = G
+            exit_flag, _ = self._model.setup(self._H, c, self._A, self._bu, self._bl,
+                                             self._sense)
+            if exit_flag < 0:
+                self.failure = f"DAQP: set-up failed ({_DAQP_EXIT.get(exit_flag, exit_flag)})"
+                return None
+            settings = self._model.settings
+            settings["primal_tol"] = self._tol
+            self._model.settings = settings
+            self._set_up = True
+        elif not np.array_equal(w, self._w):
+            self._w[:] = w
+            np.fill_diagonal(self._H, w)
+            self._model.update(H=self._H, f=c, A=G, bupper=self._bu, blower=self._bl,
+                               sense=self._sense)
+        else:
+            self._model.update(f=c, A=G, bupper=self._bu, blower=self._bl, sense=self._sense)
+        x, _, exit_flag, _ = self._model.solve()
+        if exit_flag < 1:
+            self.failure = f"DAQP: {_DAQP_EXIT.get(exit_flag, f'exit flag {exit_flag}')}"
+            return None
+        return x
 
 
 class OSQPSolver(QPSolver):
@@ -66,7 +149,7 @@ class OSQPSolver(QPSolver):
                            warm_starting=True, max_iter=4000)
         self._solved = self._osqp.SolverStatus.OSQP_SOLVED
 
-    def solve(self, w, c, G, h, lb, ub):
+    def _solve(self, w, c, G, h, lb, ub):
         self._A[self.n:] = G
         self._l[: self.n], self._u[: self.n] = lb, ub
         self._u[self.n:] = h
@@ -97,13 +180,19 @@ class ProxQPSolver(QPSolver):
         self._solved = proxqp.QPSolverOutput.PROXQP_SOLVED
         self._initialised = False
         self._H = np.zeros((n, n))
+        self._w = np.ones(n)
         self._lo = np.full(m, -1e20)
 
-    def solve(self, w, c, G, h, lb, ub):
-        np.fill_diagonal(self._H, w)
-        if self._initialised:
+    def _solve(self, w, c, G, h, lb, ub):
+        if self._initialised and np.array_equal(w, self._w):
+            self._qp.update(g=c, C=G, u=h, l=self._lo, l_box=lb, u_box=ub)
+        elif self._initialised:
+            self._w[:] = w
+            np.fill_diagonal(self._H, w)
             self._qp.update(H=self._H, g=c, C=G, u=h, l=self._lo, l_box=lb, u_box=ub)
         else:
+            self._w[:] = w
+            np.fill_diagonal(self._H, w)
             self._qp.init(self._H, c, None, None, G, self._lo, h, lb, ub)
             self._initialised = True
         self._qp.solve()
@@ -122,7 +211,7 @@ class QpsolversSolver(QPSolver):
         self.name = name
         self._P = np.zeros((n, n))
 
-    def solve(self, w, c, G, h, lb, ub):
+    def _solve(self, w, c, G, h, lb, ub):
         np.fill_diagonal(self._P, w)
         try:
             x = qpsolvers.solve_qp(self._P, c, G if self.m else None, h if self.m else None,
@@ -148,4 +237,6 @@ def make_solver(name: str, n: int, m: int, tolerance: float = 1e-7) -> QPSolver:
         return OSQPSolver(n, m, tolerance)
     if name == "proxqp":
         return ProxQPSolver(n, m, tolerance)
+    if name == "daqp":
+        return DAQPSolver(n, m, tolerance)
     return QpsolversSolver(name, n, m, tolerance)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from modelctl.model import RobotModel
+from modelctl.safety import kernels
 from modelctl.safety.rules.base import Rule
 from modelctl.safety.state import SafetyState
 from modelctl.safety.verdict import Status
@@ -34,7 +35,7 @@ class JointLimits(Rule):
         return np.minimum(self._below, self._gap, out=self._gap)
 
     def margin(self, state: SafetyState) -> float:
-        return float(self._gaps(state.q).min())
+        return kernels.box_margin(state.q, self.lower, self.upper)
 
     def detail(self, state: SafetyState) -> str:
         k = int(np.argmin(self._gaps(state.q)))
@@ -43,5 +44,10 @@ class JointLimits(Rule):
 
     def bounds(self, state: SafetyState, lb: np.ndarray, ub: np.ndarray, tighten: float
                ) -> None:
-        np.maximum(lb, self.lower + tighten - state.q, out=lb)
-        np.minimum(ub, self.upper - tighten - state.q, out=ub)
+        # lower + tighten <= q + dq <= upper - tighten (exact: the rule is linear in dq)
+        np.subtract(self.lower, state.q, out=self._below)
+        self._below += tighten
+        np.maximum(lb, self._below, out=lb)
+        np.subtract(self.upper, state.q, out=self._below)
+        self._below -= tighten
+        np.minimum(ub, self._below, out=ub)

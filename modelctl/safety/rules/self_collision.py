@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from modelctl.safety import kernels
 from modelctl.safety.rules.base import Rule
 from modelctl.safety.spheres import SphereModel
 from modelctl.safety.state import SafetyState
@@ -28,10 +29,11 @@ class SelfCollision(Rule):
         self.active = np.arange(self.rows)
 
     def margin(self, state: SafetyState) -> float:
-        return float(state.pair_margins.min()) if len(state.pair_margins) else np.inf
+        k = state.worst_pair
+        return float(state.pair_margins[k]) if k >= 0 else np.inf
 
     def _worst(self, state: SafetyState) -> int:
-        return int(np.argmin(state.pair_margins))
+        return state.worst_pair
 
     def detail(self, state: SafetyState) -> str:
         k = self._worst(state)
@@ -46,16 +48,5 @@ class SelfCollision(Rule):
         if not self.rows:
             return
         state.ensure_jacobians()
-        m = state.pair_margins
-        closest = np.argpartition(m, self.rows - 1)[: self.rows] if self.rows < len(m) \
-            else np.arange(len(m))
-        self.active = closest
-        # unit directions from the pair differences evaluate() computed, and the difference
-        # of the two centre Jacobians as one product with the pair-difference matrix
-        limit = self.spheres.pair_limit[closest]
-        n = state.pair_differences[closest] / (m[closest] + limit)[:, None]
-        nv = G.shape[1]
-        Jd = (self.spheres.difference[closest] @ state.sphere_jacobians.reshape(-1, 3 * nv)
-              ).reshape(-1, 3, nv)
-        np.negative(np.einsum("ki,kiv->kv", n, Jd), out=G)
-        np.subtract(m[closest], tighten, out=h)
+        kernels.pair_rows(state.pair_margins, state.pair_differences, state.pair_table,
+                          state.sphere_jacobians, self.active, G, h, tighten)

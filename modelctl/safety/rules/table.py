@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from modelctl.safety import kernels
 from modelctl.safety.rules.base import Rule
 from modelctl.safety.spheres import SphereModel
 from modelctl.safety.state import SafetyState
@@ -34,10 +35,11 @@ class TableTop(Rule):
         self._m = np.empty(self.rows)
 
     def _margins(self, state: SafetyState) -> np.ndarray:
-        return np.subtract(state.points[self.first:, 2], self.lift, out=self._m)
+        kernels.height_margins(state.points, self.first, self.lift, self._m)
+        return self._m
 
     def margin(self, state: SafetyState) -> float:
-        return float(self._margins(state).min()) if self.rows else np.inf
+        return kernels.height_margins(state.points, self.first, self.lift, self._m)
 
     def detail(self, state: SafetyState) -> str:
         m = self._margins(state)
@@ -50,4 +52,5 @@ class TableTop(Rule):
         # margin + dz/dq dq >= tighten  <=>  -dz/dq dq <= margin - tighten
         state.ensure_jacobians()
         np.negative(state.point_jacobians[self.first:, 2, :], out=G)
-        np.subtract(self._margins(state), tighten, out=h)
+        kernels.height_margins(state.points, self.first, self.lift, h)
+        h -= tighten

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from modelctl.model import RobotModel
+from modelctl.safety import kernels
 from modelctl.safety.rules.base import Rule
 from modelctl.safety.state import SafetyState
 from modelctl.safety.verdict import Status
@@ -24,16 +25,20 @@ class VelocityLimits(Rule):
         self._step = np.empty(model.nv)     # vmax * dt, recomputed when dt changes
 
     def _gaps(self, state: SafetyState) -> np.ndarray:
-        if state.dt != self._dt:
-            np.multiply(self.vmax, state.dt, out=self._step)
-            self._dt = state.dt
+        self._steps(state.dt)
         np.subtract(state.q, state.q_prev, out=self._gap)
         np.abs(self._gap, out=self._gap)
         np.subtract(self._step, self._gap, out=self._gap)
         return self._gap
 
+    def _steps(self, dt: float) -> np.ndarray:
+        if dt != self._dt:
+            np.multiply(self.vmax, dt, out=self._step)
+            self._dt = dt
+        return self._step
+
     def margin(self, state: SafetyState) -> float:
-        return float(self._gaps(state).min())
+        return kernels.step_margin(state.q, state.q_prev, self._steps(state.dt))
 
     def detail(self, state: SafetyState) -> str:
         k = int(np.argmin(self._gaps(state)))
@@ -44,6 +49,8 @@ class VelocityLimits(Rule):
     def bounds(self, state: SafetyState, lb: np.ndarray, ub: np.ndarray, tighten: float
                ) -> None:
         # around the previous safe configuration, state.q is where the step starts
-        step = self.vmax * state.dt
-        np.maximum(lb, -step, out=lb)
+        step = self._steps(state.dt)
         np.minimum(ub, step, out=ub)
+        np.negative(lb, out=lb)
+        np.minimum(lb, step, out=lb)
+        np.negative(lb, out=lb)

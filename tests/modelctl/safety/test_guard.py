@@ -149,14 +149,44 @@ def test_starting_outside_a_limit_holds_and_says_why(qp_guard, arm):
     np.testing.assert_array_equal(out, q)
 
 
+def _just_above_the_table(guard) -> np.ndarray:
+    """NEAR_TABLE lowered by the shoulder until the table margin is below 1e-5 m."""
+    lo, hi = 0.0, 0.2                                   # shoulder down by hi: in the table
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        q = NEAR_TABLE + np.array([0.0, mid, 0.0, 0.0, 0.0])
+        if guard.check(q, q, DT).ok:
+            lo = mid
+        else:
+            hi = mid
+    q = NEAR_TABLE + np.array([0.0, lo, 0.0, 0.0, 0.0])
+    assert guard.check(q, q, DT).ok and guard.verdict.margin("table") < 1e-5
+    return q
+
+
 def test_an_unsafe_solver_answer_is_caught(qp_guard, monkeypatch):
-    """The solver is never trusted: an answer that breaks a rule is replaced by a hold."""
-    into_the_table = np.array([0.0, 0.05, 0.0, 0.0, 0.0])
+    """The solver is never trusted: an answer that breaks a rule, even halved a few
+    times, is replaced by a hold."""
+    start = _just_above_the_table(qp_guard)
+    into_the_table = np.array([0.0, 0.4, 0.0, 0.0, 0.0])
+    monkeypatch.setattr(qp_guard.projection.solver, "solve", lambda *a: into_the_table)
+    cmd = start + np.array([0.0, 0.06, 0.0, 0.0, 0.0])
+    out, v = qp_guard.filter(start, cmd, 1.0)
+    assert v.status is Status.HELD_UNSAFE_SOLUTION and v.rule == "table"
+    np.testing.assert_array_equal(out, start)
+
+
+def test_a_too_long_solver_step_is_shortened_and_checked(qp_guard, monkeypatch):
+    """An answer that overshoots is halved until the exact check accepts it."""
+    into_the_table = np.array([0.0, 0.05, 0.0, 0.0, 0.0])   # ~3 cm down, 2 cm of room
     monkeypatch.setattr(qp_guard.projection.solver, "solve", lambda *a: into_the_table)
     cmd = NEAR_TABLE + np.array([0.0, 0.06, 0.0, 0.0, 0.0])
     out, v = qp_guard.filter(NEAR_TABLE, cmd, 1.0)
-    assert v.status is Status.HELD_UNSAFE_SOLUTION
-    np.testing.assert_array_equal(out, NEAR_TABLE)
+    assert v.status is Status.PROJECTED and v.margin("table") >= 0
+    ratio = (out - NEAR_TABLE)[1] / into_the_table[1]
+    assert min(abs(ratio - 0.5 ** k) for k in range(1, 6)) < 1e-12     # halved 1-5 times
+    np.testing.assert_allclose(out - NEAR_TABLE, ratio * into_the_table, atol=1e-15)
+    assert qp_guard.check(NEAR_TABLE, out, 1.0).ok
 
 
 def test_a_failing_solver_holds(qp_guard, monkeypatch):
@@ -170,6 +200,7 @@ def test_a_failing_solver_holds(qp_guard, monkeypatch):
     cmd = NEAR_TABLE + np.array([0.0, 0.06, 0.0, 0.0, 0.0])
     out, v = qp_guard.filter(NEAR_TABLE, cmd, 1.0)
     assert v.status is Status.HELD_INFEASIBLE and "maximum iterations" in v.detail
+    assert "QP solver failed" in v.detail
     np.testing.assert_array_equal(out, NEAR_TABLE)
 
 
