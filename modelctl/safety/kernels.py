@@ -55,38 +55,47 @@ def pack_pairs(pair_i: np.ndarray, pair_j: np.ndarray, limit: np.ndarray) -> np.
 
 
 @njit(cache=True, nogil=True)
-def forward(q, chain, H):  # pragma: no cover - compiled
-    """World placements H (nj, 12) of every joint: rotation row-major (0-8), origin (9-11)."""
+def _place(H, chain, j, c, s, qj):  # pragma: no cover - compiled
+    """Joint j's world placement from its parent's: c, s = cos q_j, sin q_j."""
+    par = int(chain[j, 15])
+    # R = Rp @ Rj (placement), p = pp + Rp @ tj
+    for r in range(3):
+        a0, a1, a2 = H[par, 3 * r], H[par, 3 * r + 1], H[par, 3 * r + 2]
+        for col in range(3):
+            H[j, 3 * r + col] = a0 * chain[j, col] + a1 * chain[j, 3 + col] \
+                + a2 * chain[j, 6 + col]
+        H[j, 9 + r] = H[par, 9 + r] + a0 * chain[j, 9] + a1 * chain[j, 10] + a2 * chain[j, 11]
+    x, y, z = chain[j, 12], chain[j, 13], chain[j, 14]
+    if chain[j, 17] > 0.5:                          # prismatic: slide along R a
+        for r in range(3):
+            H[j, 9 + r] += qj * (H[j, 3 * r] * x + H[j, 3 * r + 1] * y + H[j, 3 * r + 2] * z)
+        return
+    # revolute: R <- R Rot(a, q), Rot = c I + s [a]x + (1 - c) a a^T (Rodrigues)
+    v = 1.0 - c
+    m00, m01, m02 = c + v * x * x, v * x * y - s * z, v * x * z + s * y
+    m10, m11, m12 = v * x * y + s * z, c + v * y * y, v * y * z - s * x
+    m20, m21, m22 = v * x * z - s * y, v * y * z + s * x, c + v * z * z
+    for r in range(3):
+        a0, a1, a2 = H[j, 3 * r], H[j, 3 * r + 1], H[j, 3 * r + 2]
+        H[j, 3 * r] = a0 * m00 + a1 * m10 + a2 * m20
+        H[j, 3 * r + 1] = a0 * m01 + a1 * m11 + a2 * m21
+        H[j, 3 * r + 2] = a0 * m02 + a1 * m12 + a2 * m22
+
+
+@njit(cache=True, nogil=True)
+def _origin(H):  # pragma: no cover - compiled
     for a in range(12):
         H[0, a] = 0.0
     H[0, 0] = H[0, 4] = H[0, 8] = 1.0
+
+
+@njit(cache=True, nogil=True)
+def forward(q, chain, H):  # pragma: no cover - compiled
+    """World placements H (nj, 12) of every joint: rotation row-major (0-8), origin (9-11)."""
+    _origin(H)
     for j in range(1, chain.shape[0]):
-        par = int(chain[j, 15])
-        # R = Rp @ Rj (placement), p = pp + Rp @ tj
-        for r in range(3):
-            a0, a1, a2 = H[par, 3 * r], H[par, 3 * r + 1], H[par, 3 * r + 2]
-            for c in range(3):
-                H[j, 3 * r + c] = a0 * chain[j, c] + a1 * chain[j, 3 + c] + a2 * chain[j, 6 + c]
-            H[j, 9 + r] = H[par, 9 + r] + a0 * chain[j, 9] + a1 * chain[j, 10] \
-                + a2 * chain[j, 11]
-        x, y, z = chain[j, 12], chain[j, 13], chain[j, 14]
         qj = q[int(chain[j, 16])]
-        if chain[j, 17] > 0.5:                      # prismatic: slide along R a
-            for r in range(3):
-                H[j, 9 + r] += qj * (H[j, 3 * r] * x + H[j, 3 * r + 1] * y
-                                     + H[j, 3 * r + 2] * z)
-            continue
-        # revolute: R <- R Rot(a, q), Rot = c I + s [a]x + (1 - c) a a^T (Rodrigues)
-        c, s = math.cos(qj), math.sin(qj)
-        v = 1.0 - c
-        m00, m01, m02 = c + v * x * x, v * x * y - s * z, v * x * z + s * y
-        m10, m11, m12 = v * x * y + s * z, c + v * y * y, v * y * z - s * x
-        m20, m21, m22 = v * x * z - s * y, v * y * z + s * x, c + v * z * z
-        for r in range(3):
-            a0, a1, a2 = H[j, 3 * r], H[j, 3 * r + 1], H[j, 3 * r + 2]
-            H[j, 3 * r] = a0 * m00 + a1 * m10 + a2 * m20
-            H[j, 3 * r + 1] = a0 * m01 + a1 * m11 + a2 * m21
-            H[j, 3 * r + 2] = a0 * m02 + a1 * m12 + a2 * m22
+        _place(H, chain, j, math.cos(qj), math.sin(qj), qj)
 
 
 @njit(cache=True, nogil=True)
@@ -222,32 +231,59 @@ def all_finite(x):  # pragma: no cover - compiled
     return True
 
 
+def batch_min(Q: np.ndarray, chain: np.ndarray, points: np.ndarray, pairs: np.ndarray,
+              best: np.ndarray, which: np.ndarray, chunk: int = 4096) -> None:
+    """Smallest pair margin ``best`` (N,) and its pair ``which`` (N,) of configurations Q.
+
+    The sines and cosines of a chunk of configurations are numpy's (vectorised); the rest
+    is one compiled pass per configuration (:func:`_batch_chunk`).
+    """
+    joints = points[:, 3].astype(np.int64)
+    local = np.ascontiguousarray(points[:, :3])
+    # pairs that are often the closest go first, so the squared-distance test skips more
+    # square roots: order them by how often each was the closest in the first chunk
+    order = np.arange(len(pairs))
+    for start in range(0, Q.shape[0], chunk):
+        q = Q[start: start + chunk]
+        table = pairs[order]
+        w = which[start: start + chunk]
+        _batch_chunk(q, np.cos(q), np.sin(q), chain, joints, local,
+                     table[:, 0].astype(np.int64), table[:, 1].astype(np.int64),
+                     np.ascontiguousarray(table[:, 2]), best[start: start + chunk], w)
+        w[:] = order[w]
+        if start == 0 and len(pairs):
+            order = np.argsort(-np.bincount(w, minlength=len(pairs)), kind="stable")
+
+
 @njit(cache=True, nogil=True)
-def batch_min(Q, chain, points, pairs, best, which):  # pragma: no cover - compiled
-    """Smallest pair margin ``best`` (N,) and its pair ``which`` (N,) of configurations Q."""
-    nj, k_points, n_pairs = chain.shape[0], points.shape[0], pairs.shape[0]
+def _batch_chunk(Q, C, S, chain, joints, local, pi, pk, limit, best, which
+                 ):  # pragma: no cover - compiled
+    nj, k_points, n_pairs = chain.shape[0], joints.shape[0], pi.shape[0]
     H = np.empty((nj, 12))
     world = np.empty((k_points, 3))
+    _origin(H)
     for n in range(Q.shape[0]):
-        forward(Q[n], chain, H)
+        for j in range(1, nj):
+            v = int(chain[j, 16])
+            _place(H, chain, j, C[n, v], S[n, v], Q[n, v])
         for k in range(k_points):
-            j = int(points[k, 3])
-            lx, ly, lz = points[k, 0], points[k, 1], points[k, 2]
-            for r in range(3):
-                world[k, r] = H[j, 3 * r] * lx + H[j, 3 * r + 1] * ly \
-                    + H[j, 3 * r + 2] * lz + H[j, 9 + r]
+            j = joints[k]
+            lx, ly, lz = local[k, 0], local[k, 1], local[k, 2]
+            world[k, 0] = H[j, 0] * lx + H[j, 1] * ly + H[j, 2] * lz + H[j, 9]
+            world[k, 1] = H[j, 3] * lx + H[j, 4] * ly + H[j, 5] * lz + H[j, 10]
+            world[k, 2] = H[j, 6] * lx + H[j, 7] * ly + H[j, 8] * lz + H[j, 11]
         # compare squared distances against (limit + best)^2; one square root per improvement
         b, w = np.inf, -1
         for p in range(n_pairs):
-            i, k = int(pairs[p, 0]), int(pairs[p, 1])
+            i, k = pi[p], pk[p]
             dx = world[i, 0] - world[k, 0]
             dy = world[i, 1] - world[k, 1]
             dz = world[i, 2] - world[k, 2]
             d2 = dx * dx + dy * dy + dz * dz
-            reach = pairs[p, 2] + b
+            reach = limit[p] + b
             if w >= 0 and (reach < 0.0 or d2 >= reach * reach):
                 continue                   # this pair's margin cannot be below b
-            m = math.sqrt(d2) - pairs[p, 2]
+            m = math.sqrt(d2) - limit[p]
             if m < b or w < 0:
                 b, w = m, p
         best[n] = b

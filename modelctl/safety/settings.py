@@ -76,7 +76,7 @@ class GuardSettings:
     """``[guard]``: projection of unsafe commands onto the safe set (optional QP layer)."""
 
     qp: bool = False
-    solver: str = "osqp"
+    solver: str = "daqp"
     #: weights of ||q - q_cmd||^2_W, one per joint (default: all 1)
     weights: tuple[float, ...] = ()
     #: the QP keeps this much extra margin (m or rad) against linearisation error
@@ -173,7 +173,7 @@ def _self_collision(path: Path, data: object) -> SelfCollisionSettings:
 def _guard(path: Path, data: object) -> GuardSettings:
     t = _Table(path, "guard", data)
     qp = t.boolean("qp", False)
-    solver = t.string("solver", "osqp") or "osqp"
+    solver = t.string("solver", "daqp") or "daqp"
     t.used.add("weights")
     weights_raw = t.data.get("weights", [])
     if not isinstance(weights_raw, list) or not all(

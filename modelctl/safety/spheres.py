@@ -23,6 +23,7 @@ import numpy as np
 from modelctl.errors import ConfigError
 from modelctl.kinematics.chain import Chain
 from modelctl.model import RobotModel
+from modelctl.safety import kernels
 from modelctl.safety.covering import cover
 from modelctl.safety.geometry import find_primitive
 from modelctl.safety.settings import SelfCollisionSettings
@@ -177,15 +178,31 @@ class SphereModel:
                   pairs: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """Smallest pair margin (N,) and the pair giving it (N,) of configurations q (N, nv).
 
-        With ``pairs=False`` only the margins are computed (the pair is None): finding the
-        minimum's index costs about as much as the rest of the sphere evaluation.
-        In chunks that stay in cache: the chain's forward kinematics in component-major
-        layout (:meth:`Chain.stacked_into`) gives the stacked placements Ht (4 nj, 3 n),
-        and every pair difference of the chunk is then one matrix product
-        ``pair_select @ Ht``. ``dtype=np.float32`` does the sphere part in single precision
-        (faster, about 1e-7 m of error; the kinematics stay in double precision).
+        In float64 (the default) one compiled pass per configuration
+        (:func:`.kernels.batch_min`): the chain's forward kinematics, the sphere centres,
+        and every pair compared by squared distance against the best margin so far (a
+        square root only where a pair might be the closest). ``pairs`` then costs
+        nothing; with ``pairs=False`` the pair is None. ``dtype=np.float32`` does the
+        sphere part in single precision with numpy in chunks that stay in cache
+        (about 1e-7 m of error; the kinematics stay in double precision).
         """
         q = np.atleast_2d(np.asarray(q, dtype=float))
+        if dtype == np.float64:
+            best = np.empty(q.shape[0])
+            which = np.empty(q.shape[0], dtype=np.int64)
+            kernels.batch_min(np.ascontiguousarray(q), kernels.pack_chain(chain),
+                              kernels.pack_points(self.joints, self.local),
+                              kernels.pack_pairs(self.pair_i, self.pair_j, self.pair_limit),
+                              best, which)
+            return best, (which if pairs else None)
+        return self._batch_min_numpy(chain, q, dtype, pairs)
+
+    def _batch_min_numpy(self, chain: Chain, q: np.ndarray, dtype: type, pairs: bool
+                         ) -> tuple[np.ndarray, np.ndarray | None]:
+        """:meth:`batch_min` with numpy: the chain's forward kinematics in component-major
+        layout (:meth:`Chain.stacked_into`) gives the stacked placements Ht (4 nj, 3 n),
+        and every pair difference of a chunk is then one matrix product
+        ``pair_select @ Ht``."""
         n, nj = q.shape[0], chain.njoints
         best = np.empty(n)
         which = np.empty(n, dtype=int) if pairs else None
