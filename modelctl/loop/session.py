@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import can
+import numpy as np
 
 from hardware.masters import open_master
 from hardware.masters.sim_omni import SimOmni
@@ -217,10 +218,12 @@ def build_session(opts: SessionOptions) -> Session:
         tip = (config.model.cutter_frame or config.model.tool_frame)
         contact = ContactCheck(model, scene.stations) if scene.stations else None
         observers = [operator.observe] if operator is not None else []
+        scale = config.safety.limits.velocity_scale if config.safety is not None else 1.0
         parts = LoopParts(model=model, guard=guard, strategy=strategy, smoother=smoother,
                           master=master, arm=arm, clock=clock, settings=settings, task=task,
                           contact=contact, monitor=monitor, tip_frame=tip, log=log,
-                          observers=observers)
+                          observers=observers,
+                          rate_limit=np.asarray(model.velocity_limit) * scale * 0.98)
         loop = TeleopLoop(parts)
     except BaseException:
         for c in reversed(closers):

@@ -1,10 +1,10 @@
 """The teleoperation loop of thesis Figure 5.1, at a fixed rate, on one clock it owns.
 
 Each cycle: read the master → (deadman held) the strategy's command (§6) → the EWMA
-(eq. 7.2) → the safety guard (FK, table, spheres, stations, optional QP; §8) → the arm
-(one step command per joint on the bus) → the task (cuts, knock-overs) → the log. Every
-part is built once and handed in; the loop wires them together and allocates nothing per
-cycle that it can reuse.
+(eq. 7.2) and a rate limit at the joints' velocity limits → the safety guard (FK, table,
+spheres, stations, optional QP; §8) → the arm (one step command per joint on the bus) →
+the task (cuts, knock-overs) → the log. Every part is built once and handed in; the loop
+wires them together and allocates nothing per cycle that it can reuse.
 
 Fail safe: a stale, NaN or wrongly sized master reading, a driver error, a tracking error
 beyond its bound, too many missed deadlines (real time), a violation seen by the bus
@@ -75,6 +75,9 @@ class LoopParts:
     observers: Sequence[Callable[[float, np.ndarray], None]] = ()
     #: called once per cycle with the loop itself (progress line, live view); must not block
     watchers: Sequence[Callable[[TeleopLoop], None]] = ()
+    #: joint speeds the command may ask for (rad/s or m/s; None: the model's velocity
+    #: limits × 0.98): the smoothed command is rate-limited toward, never beyond, them
+    rate_limit: np.ndarray | None = None
 
 
 class TeleopLoop:
@@ -92,6 +95,11 @@ class TeleopLoop:
         self.q_start = np.zeros(nv)
         self.q_cmd = np.zeros(nv)
         self.q_prev = np.zeros(nv)
+        self._step = np.zeros(nv)
+        vmax = (np.asarray(parts.rate_limit, dtype=float) if parts.rate_limit is not None
+                else np.asarray(m.velocity_limit, dtype=float) * 0.98)
+        self._vmax = np.where(np.isfinite(vmax) & (vmax > 0), vmax, np.inf)
+        self._dmax = np.zeros(nv)
         self.tip = np.zeros(3)
         self.slave = SlaveState(0.0, self.q_meas, self.q_sent, math.inf,
                                 np.array(m.lower), np.array(m.upper))
@@ -245,6 +253,13 @@ class TeleopLoop:
                     cmd -= self.q_start
                     cmd *= max(w, 0.0)
                     cmd += self.q_start
+            # rate limit: toward the smoothed command at most at the joints' speed limits,
+            # so a command that outruns the arm is followed, not refused cycle after cycle
+            step, dmax = self._step, self._dmax
+            np.multiply(self._vmax, dt, out=dmax)
+            np.subtract(cmd, self.q_sent, out=step)
+            np.clip(step, -dmax, dmax, out=step)
+            np.add(self.q_sent, step, out=cmd)
             q_send, verdict = p.guard.filter(self.q_sent, cmd, dt)
             self.status = verdict.status.value
         else:

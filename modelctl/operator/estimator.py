@@ -7,8 +7,11 @@ answers the stylus. The model covers both kinds of strategy of thesis §6:
 
 with s the stylus joints, s_e where the deadman was last pressed, ṗ the cutter-tip
 velocity: M is the position-position part (eq. 6.2 through the arm's Jacobian), R the
-position-speed part (eq. 6.5 linearised). Θ = [M R] (3×6) is estimated by recursive least
-squares with exponential forgetting, seeded by the familiarisation probes.
+position-speed part (eq. 6.5 linearised). It is learned on windows of a few tenths of a
+second (Δp = M Δs + R ∫(s − s_e) dt over the window), which tolerates the lag of the
+smoothing better than instantaneous velocities: Θ = [M R] (3×6) by recursive least
+squares with exponential forgetting, bounded so that a poor stretch of data cannot make
+it explode.
 """
 
 from __future__ import annotations
@@ -19,11 +22,12 @@ import numpy as np
 class ResponseModel:
     """Recursive least squares for y = Θ φ, y ∈ R³, φ ∈ R⁶, with forgetting ``lam``."""
 
-    def __init__(self, lam: float = 0.995, p0: float = 10.0) -> None:
+    def __init__(self, lam: float = 0.95, p0: float = 50.0, bound: float = 5.0) -> None:
         self.theta = np.zeros((3, 6))
         self.P = np.eye(6) * p0
         self.lam = lam
         self.p0 = p0
+        self.bound = bound
         self.updates = 0
         self._Pphi = np.zeros(6)
 
@@ -50,8 +54,12 @@ class ResponseModel:
         self.theta += np.outer(err, k)
         P -= np.outer(k, Pphi)
         P /= self.lam
-        # keep the covariance bounded (no wind-up when the excitation is poor)
-        np.clip(P, -1e3, 1e3, out=P)
+        # keep the covariance bounded (no wind-up when the excitation is poor) and the
+        # estimate physical (no cutter moves metres per radian of stylus)
+        trace = float(np.trace(P))
+        if trace > 6 * self.p0:
+            P *= 6 * self.p0 / trace
+        np.clip(self.theta, -self.bound, self.bound, out=self.theta)
         self.updates += 1
 
     def stylus_velocity(self, v_wanted: np.ndarray, d: np.ndarray, horizon: float,

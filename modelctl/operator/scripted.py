@@ -16,12 +16,12 @@ its :class:`~modelctl.seams.Master`, and tells it what the operator sees through
 
 from __future__ import annotations
 
-import collections
 from typing import Any, Protocol
 
 import numpy as np
 
 from modelctl.operator.estimator import ResponseModel
+from modelctl.operator.history import TimedRing
 from modelctl.operator.skill import OperatorSkill
 from modelctl.scene.task import TaskState
 from modelctl.seams import CUT, DEADMAN, MasterState
@@ -48,9 +48,11 @@ class Hand(Protocol):
 _ARM = 3
 #: the assumed lag between a stylus motion and the cutter answering it (smoothing,
 #: tracking), s; the learning pairs what it sees with what it did this long before
-_LAG = 0.15
+_LAG = 0.3
 #: horizon of the speed part of the response model, s
 _HORIZON = 0.5
+#: length of one learning window, s
+_WINDOW = 0.4
 
 
 class ScriptedOperator:
@@ -80,10 +82,13 @@ class ScriptedOperator:
         self.buttons = 0
         self.model = ResponseModel()
         self._tremor = np.zeros(_ARM)
-        self._seen: collections.deque[tuple[float, np.ndarray]] = collections.deque(maxlen=4096)
-        self._hist: collections.deque[tuple[float, np.ndarray, np.ndarray, bool]] = \
-            collections.deque(maxlen=4096)
+        self._seen = TimedRing(1024, 3)
+        # per cycle: s (3), s - s_engage (3), deadman held (1)
+        self._hist = TimedRing(1024, 7)
+        self._rec = np.zeros(7)
+        self._phi = np.zeros(6)
         self._t_last: float | None = None
+        self._next_learn = 0.0
         self.phase = "start"
         self._phase_t = self.clock.now()
         self._station = 0
@@ -92,20 +97,27 @@ class ScriptedOperator:
         self._aim = np.zeros(3)
         self._target: np.ndarray | None = None
         self._still_since: float | None = None
-        self._probe: list[np.ndarray] = self._probe_plan()
+        self._stuck_since: float | None = None
+        self._clutch_goal = (self.lower + self.upper) / 2
+        self._probe: list[tuple[np.ndarray, float]] = []
+        self._reached_at: float | None = None
         self._resume = "start"
         self.log: list[tuple[float, str]] = []
 
     # -- what the operator sees ---------------------------------------------------------
     def observe(self, t: float, tip: np.ndarray) -> None:
-        """The cutter tip (m, base frame) as it is at time ``t`` (the loop calls this)."""
-        self._seen.append((t, tip.copy()))
+        """The cutter tip (m, base frame) as it is at time ``t`` (the loop calls this after
+        every cycle). The operator sees it (a reaction time later), decides, and moves the
+        hand: the next :meth:`read` returns the new pose."""
+        self._seen.push(t, tip)
+        dt = 0.0 if self._t_last is None else t - self._t_last
+        self._t_last = t
+        if dt > 0:
+            self._act(t, dt)
+        self._apply(dt)
 
     def _seen_at(self, t: float) -> np.ndarray | None:
-        for ts, p in reversed(self._seen):
-            if ts <= t:
-                return p
-        return None
+        return self._seen.at(t)
 
     def _seen_now(self, t: float) -> tuple[np.ndarray | None, np.ndarray]:
         """What the operator sees now (the tip a reaction time ago) and its velocity."""
@@ -118,14 +130,8 @@ class ScriptedOperator:
 
     # -- the Master seam ----------------------------------------------------------------
     def read(self) -> MasterState:
-        t = self.clock.now()
-        dt = 0.0 if self._t_last is None else t - self._t_last
-        self._t_last = t
-        if dt > 0:
-            self._act(t, dt)
-        self._apply(dt)
-        state = self.hand.read()
-        return state
+        """The hand (simulated master) as the operator holds it now."""
+        return self.hand.read()
 
     def close(self) -> None:
         self.hand.close()
@@ -160,34 +166,43 @@ class ScriptedOperator:
         self.log.append((t, phase))
 
     # -- behaviour ----------------------------------------------------------------------
-    def _probe_plan(self) -> list[np.ndarray]:
-        """Familiarisation: each armature joint a step up and a step down, held."""
+    def _probe_plan(self) -> list[tuple[np.ndarray, float]]:
+        """Familiarisation: each armature joint a step up and a step down from where the
+        hand starts, each held, with a pause back at the start between them."""
         plan = []
+        origin = self.s.copy()
         for i in range(_ARM):
             for sign in (1.0, -1.0):
-                step = np.zeros(_ARM)
-                step[i] = sign * self.skill.probe
-                plan.append(step)
+                goal = origin.copy()
+                goal[i] += sign * self.skill.probe
+                np.clip(goal, self.lower, self.upper, out=goal)
+                plan.append((goal, self.skill.probe_hold))
+                plan.append((origin.copy(), 0.5))
         return plan
 
     def _learn(self, t: float) -> None:
-        """One learning sample: the seen cutter velocity against what the hand did."""
-        p, v = self._seen_now(t)
-        if p is None:
+        """One learning sample per window: how far the cutter was seen to move, against
+        what the hand did a reaction time and a lag before (see the estimator)."""
+        if t < self._next_learn:
             return
-        when = t - self.skill.reaction_time - 0.05 - _LAG
-        past = [h for h in self._hist if h[0] <= when]
-        if len(past) < 12:
+        self._next_learn = t + _WINDOW
+        tau = self.skill.reaction_time
+        pa, pb = self._seen_at(t - tau - _WINDOW), self._seen_at(t - tau)
+        h = self._hist
+        end = t - tau - _LAG
+        ia, im, ib = (h.index_at(end - _WINDOW), h.index_at(end - _WINDOW / 2),
+                      h.index_at(end))
+        if pa is None or pb is None or ia is None or im is None or ib is None:
             return
-        t1, s1, d1, held1 = past[-1]
-        t0, s0, _, held0 = past[-11]
-        if not (held1 and held0) or t1 <= t0:
+        ra, rm, rb = h.v[ia], h.v[im], h.v[ib]
+        if not (ra[6] and rm[6] and rb[6]):
+            return                       # the deadman was up: the arm did not follow
+        phi = self._phi
+        np.subtract(rb[:3], ra[:3], out=phi[:3])
+        np.multiply(rm[3:6], _WINDOW, out=phi[3:])
+        if float(phi @ phi) < 1e-8:
             return
-        sdot = (s1 - s0) / (t1 - t0)
-        phi = np.concatenate([sdot, d1])
-        if float(phi @ phi) < 1e-6:
-            return
-        self.model.update(phi, v)
+        self.model.update(phi, pb - pa)
 
     def _drive(self, t: float, dt: float, target: np.ndarray) -> float:
         """Move the stylus so that the seen cutter goes toward ``target``; returns the
@@ -207,8 +222,12 @@ class ScriptedOperator:
         np.clip(sdot, -k.max_joint_speed, k.max_joint_speed, out=sdot)
         nxt = self.s + sdot * dt
         margin = 0.04
-        if ((nxt < self.lower + margin) & (sdot < 0)).any() or \
-                ((nxt > self.upper - margin) & (sdot > 0)).any():
+        low = (nxt < self.lower + margin) & (sdot < 0)
+        high = (nxt > self.upper - margin) & (sdot > 0)
+        if low.any() or high.any():
+            # out of stylus range: release, re-centre with room in the direction needed
+            mid, half = (self.lower + self.upper) / 2, (self.upper - self.lower) / 2
+            self._clutch_goal = mid + 0.5 * half * (low.astype(float) - high.astype(float))
             self._resume = self.phase
             self._go("clutch", t)
             return dist
@@ -241,20 +260,26 @@ class ScriptedOperator:
     def _act(self, t: float, dt: float) -> None:
         k = self.skill
         held = bool(self.buttons & DEADMAN)
-        self._hist.append((t, self.s.copy(), self.s - self.s_engage, held))
+        rec = self._rec
+        rec[:3] = self.s
+        np.subtract(self.s, self.s_engage, out=rec[3:6])
+        rec[6] = 1.0 if held else 0.0
+        self._hist.push(t, rec)
         if self.phase not in ("start", "clutch", "done"):
             self._learn(t)
         since = t - self._phase_t
         if self.phase == "start":
-            self._press(DEADMAN)
-            if since >= 0.5:
-                self._probe_origin = self.s.copy()
-                self._go("probe", t)
+            # take the stylus out of the inkwell to the middle of its range, then engage
+            if self._towards(self._clutch_goal, dt) and since >= 0.5:
+                self._press(DEADMAN)
+                if since >= 1.0:
+                    self._probe = self._probe_plan()
+                    self._go("probe", t)
         elif self.phase == "probe":
             self._run_probe(t, dt, since)
         elif self.phase == "clutch":
             self._press(0)
-            if self._towards(self.home_s, dt) and since > 0.3:
+            if self._towards(self._clutch_goal, dt) and since > 0.3:
                 self._press(DEADMAN)
                 self._go("engage", t)
         elif self.phase == "engage":
@@ -268,52 +293,80 @@ class ScriptedOperator:
             self._attempt = 0
             self._aim = self.rng.normal(0.0, k.aim_error, 3)
             self._station_t = t
-            self._go("approach", t)
-        elif self.phase in ("approach", "align", "retreat"):
+            self._go("transit", t)
+        elif self.phase in ("transit", "approach", "align", "lift", "retreat"):
             self._run_move(t, dt)
         elif self.phase == "cut":
             self._run_cut(t, since)
 
     def _run_probe(self, t: float, dt: float, since: float) -> None:
-        k = self.skill
+        """Follow the probe plan: to each waypoint at the top joint speed, then hold."""
         if not self._probe:
-            if self._towards(self._probe_origin, dt) and since > 0.5:
-                self._station = 0
-                self._go("next", t)
+            self._station = 0
+            self._go("next", t)
             return
-        goal = self._probe_origin + self._probe[0]
-        np.clip(goal, self.lower, self.upper, out=goal)
-        reached = self._towards(goal, dt)
-        if reached and since > k.probe_hold + float(np.abs(self._probe[0]).max()
-                                                    / k.max_joint_speed):
-            back = self._towards(self._probe_origin, dt)
-            if back:
-                self._probe.pop(0)
-                self._phase_t = t
+        goal, hold = self._probe[0]
+        if self._reached_at is None:
+            if self._towards(goal, dt):
+                self._reached_at = t
+        elif t - self._reached_at >= hold:
+            self._probe.pop(0)
+            self._reached_at = None
 
     def _run_move(self, t: float, dt: float) -> None:
+        """Transit above the station, approach along its normal, align on the red wire;
+        after the cut (or on giving up) retreat the way it came. A person who sees the
+        cutter stuck (the guard holding it) lifts it and tries again."""
         k = self.skill
         if t - self._station_t > k.patience and self.phase != "retreat":
             self._retreat(t)
             return
         aim, normal = self._station_aim()
-        if self.phase == "approach":
-            target = aim + k.standoff * normal
-            dist = self._drive(t, dt, target)
-            _, v = self._seen_now(t)
-            if self._still(t, dist < 0.02 and float(np.linalg.norm(v)) < 2 * k.stillness):
+        _, v = self._seen_now(t)
+        speed = float(np.linalg.norm(v))
+        if self.phase == "transit":
+            dist = self._drive(t, dt, self._via(aim, normal))
+            if dist < 0.04:
+                self._go("approach", t)
+        elif self.phase == "approach":
+            dist = self._drive(t, dt, aim + k.standoff * normal)
+            if self._still(t, dist < 0.02 and speed < 2 * k.stillness):
                 self._go("align", t)
         elif self.phase == "align":
             dist = self._drive(t, dt, aim)
-            _, v = self._seen_now(t)
-            if self._still(t, dist < k.precision and float(np.linalg.norm(v)) < k.stillness):
+            if self._still(t, dist < k.precision and speed < k.stillness):
                 self._go("cut", t)
-        else:
+        elif self.phase == "lift":
             assert self._target is not None
             dist = self._drive(t, dt, self._target)
-            if dist < 0.03 or t - self._phase_t > 10.0:
+            if dist < 0.03 or t - self._phase_t > 4.0:
+                self._go("transit", t)
+            return
+        else:                                                  # retreat
+            assert self._target is not None
+            dist = self._drive(t, dt, self._target)
+            if dist < 0.04 or t - self._phase_t > 10.0:
                 self._station += 1
                 self._go("next", t)
+            return
+        if self.phase == "clutch":
+            return
+        # stuck: far from the goal and not moving for a while
+        if dist > 0.03 and speed < 0.005:
+            if self._stuck_since is None:
+                self._stuck_since = t
+            elif t - self._stuck_since > 2.5:
+                self._stuck_since = None
+                p, _ = self._seen_now(t)
+                base = p if p is not None else aim
+                self._target = base + np.array([0.0, 0.0, 0.08]) + 0.05 * normal
+                self._go("lift", t)
+        else:
+            self._stuck_since = None
+
+    def _via(self, aim: np.ndarray, normal: np.ndarray) -> np.ndarray:
+        """The point a person aims for first: out along the station's normal and above."""
+        return aim + 2.5 * self.skill.standoff * normal + np.array([0.0, 0.0, 0.10])
 
     def _run_cut(self, t: float, since: float) -> None:
         if since < 0.15:
@@ -337,5 +390,5 @@ class ScriptedOperator:
         p, _ = self._seen_now(t)
         _, normal = self._station_aim()
         base = p if p is not None else self._station_aim()[0]
-        self._target = base + self.skill.standoff * 1.5 * normal + np.array([0.0, 0.0, 0.05])
+        self._target = self._via(base, normal)
         self._go("retreat", t)

@@ -33,7 +33,17 @@ class ContactCheck:
         self.tolerance = tolerance
         geo = model.geometry
         self._arm = [k for k, o in enumerate(geo.geometryObjects) if o.parentJoint > 0]
-        self._arm_bound = [_bounding_radius(geo.geometryObjects[k].geometry) for k in self._arm]
+        # each object's bounding sphere, its centre in the frame of the object's joint
+        self._arm_joint = [int(geo.geometryObjects[k].parentJoint) for k in self._arm]
+        self._arm_local = []
+        radii = []
+        for k in self._arm:
+            obj = geo.geometryObjects[k]
+            c, r = _bounding_radius(obj.geometry)
+            self._arm_local.append(obj.placement.rotation @ c + obj.placement.translation)
+            radii.append(r)
+        self._arm_r = np.array(radii)
+        self._centres = np.zeros((len(self._arm), 3))
         self._stations = stations
         self._boxes: list[list[tuple[coal.Box, coal.Transform3s]]] = []
         self._spheres: list[tuple[np.ndarray, float]] = []
@@ -53,6 +63,8 @@ class ContactCheck:
             centre = pts_a.mean(axis=0)
             self._spheres.append((centre, float(np.linalg.norm(pts_a - centre, axis=1).max())))
             self._boxes.append(items)
+        self._station_c = np.array([c for c, _ in self._spheres]).reshape(-1, 3)
+        self._station_r = np.array([r for _, r in self._spheres])
         self._request = coal.CollisionRequest()
         self._request.enable_contact = True
         self._request.security_margin = tolerance
@@ -62,22 +74,30 @@ class ContactCheck:
         """Indices of the stations (where ``active``) that the arm at ``q`` touches."""
         m, ws = self.model, self.ws
         pin.forwardKinematics(m.pin, ws.data, m.to_pinocchio(q, ws.q_pin))
-        pin.updateGeometryPlacements(m.pin, ws.data, m.geometry, ws.geometry_data)
+        oMi = ws.data.oMi
+        centres = self._centres
+        for row, (j, c) in enumerate(zip(self._arm_joint, self._arm_local, strict=True)):
+            M = oMi[j]
+            centres[row] = M.rotation @ c + M.translation
+        # broad phase: bounding spheres of the arm objects against those of the stations
+        gap = np.linalg.norm(centres[:, None, :] - self._station_c[None], axis=2)
+        near = gap <= self._arm_r[:, None] + self._station_r[None] + self.tolerance
         hits: list[int] = []
+        if not near.any():
+            return hits
+        pin.updateGeometryPlacements(m.pin, ws.data, m.geometry, ws.geometry_data)
         oMg = ws.geometry_data.oMg
         geo = m.geometry.geometryObjects
-        for s, ((centre, radius), boxes) in enumerate(zip(self._spheres, self._boxes,
-                                                          strict=True)):
+        for s in np.flatnonzero(near.any(axis=0)):
             if not active[s]:
                 continue
-            for k, (local_c, r) in zip(self._arm, self._arm_bound, strict=True):
+            for row in np.flatnonzero(near[:, s]):
+                k = self._arm[row]
                 M = oMg[k]
-                c = M.rotation @ local_c + M.translation
-                if np.linalg.norm(c - centre) > radius + r + self.tolerance:
-                    continue
                 tf = coal.Transform3s(M.rotation, M.translation)
-                if any(self._collide(geo[k].geometry, tf, box, btf) for box, btf in boxes):
-                    hits.append(s)
+                if any(self._collide(geo[k].geometry, tf, box, btf)
+                       for box, btf in self._boxes[s]):
+                    hits.append(int(s))
                     break
         return hits
 

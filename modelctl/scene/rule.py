@@ -15,6 +15,7 @@ from modelctl.safety.rules.base import Rule
 from modelctl.safety.spheres import SphereModel
 from modelctl.safety.state import SafetyState
 from modelctl.safety.verdict import Status
+from modelctl.scene.distance import box_margins, pack_boxes
 from modelctl.scene.station import Station
 
 
@@ -35,32 +36,32 @@ class StationRule(Rule):
         self.rows = len(self._rows)
         self._names = tuple(spheres.names[k] for k in moving) + tuple(
             f"point {k}" for k in range(n_points))
-        nb = len(station.boxes)
-        self._d = np.empty((nb, self.rows))
-        self._n = np.empty((nb, self.rows, 3))
+        self._boxes = pack_boxes(station.boxes)
         self._m = np.empty(self.rows)
+        self._n = np.empty((self.rows, 3))
+        self._box = np.zeros(self.rows, dtype=np.int64)
+        self._min = np.inf
 
     def _evaluate(self, state: SafetyState) -> np.ndarray:
-        pts = state.points[self._rows]
-        for b, box in enumerate(self.station.boxes):
-            box.closest(pts, self._d[b], self._n[b])
-        np.subtract(self._d.min(axis=0), self._radius, out=self._m)
+        self._min = box_margins(state.points, self._rows, self._radius, self._boxes,
+                                self._m, self._n, self._box)
         return self._m
 
     def margin(self, state: SafetyState) -> float:
-        return float(self._evaluate(state).min())
+        self._evaluate(state)
+        return float(self._min)
 
     def detail(self, state: SafetyState) -> str:
         m = self._evaluate(state)
         k = int(np.argmin(m))
-        b = int(np.argmin(self._d[:, k]))
+        b = int(self._box[k])
         return (f"{self._names[k]} {m[k] + self.margin_m:.4f} m from "
                 f"{self.station.boxes[b].name} (keep {self.margin_m:.4f} m)")
 
     def pair(self, state: SafetyState) -> str | None:
         m = self._evaluate(state)
         k = int(np.argmin(m))
-        box = self.station.boxes[int(np.argmin(self._d[:, k]))]
+        box = self.station.boxes[int(self._box[k])]
         return f"{self._names[k].split('/')[0]}-{box.name}"
 
     def linearize(self, state: SafetyState, G: np.ndarray, h: np.ndarray, tighten: float
@@ -68,9 +69,7 @@ class StationRule(Rule):
         # margin_k + n_k . J_k dq >= tighten  <=>  -(n_k J_k) dq <= margin_k - tighten
         m = self._evaluate(state)
         state.ensure_jacobians()
-        nearest = np.argmin(self._d, axis=0)
-        normals = self._n[nearest, np.arange(self.rows)]
         J = state.point_jacobians[self._rows]
-        np.einsum("ki,kij->kj", normals, J, out=G)
+        np.einsum("ki,kij->kj", self._n, J, out=G)
         np.negative(G, out=G)
         np.subtract(m, tighten, out=h)
