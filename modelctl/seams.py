@@ -32,6 +32,9 @@ DEADMAN = 1 << 1
 #: ``MasterState.buttons`` bit of the blue stylus button (HD_DEVICE_BUTTON_1, the far,
 #: dark-grey one): cut, i.e. close the wire-cutter and reopen it (§9.1).
 CUT = 1 << 0
+#: ``MasterState.buttons`` bit of a third button (HD_DEVICE_BUTTON_3, a foot switch or a
+#: key): the hybrid strategy's manual mode switch (held = position-speed).
+MODE = 1 << 2
 
 
 class DeviceError(Exception):
@@ -45,9 +48,9 @@ class MasterState:
 
     ``time``: when the reading was taken, s, on the loop's clock. ``joints``: the master's
     joint angles, rad, in the device's own convention (the Omni: θ1 … θ6 of thesis §3,
-    θ3 the absolute lower-arm angle). ``buttons``: bit mask of :data:`DEADMAN`, :data:`CUT`.
-    A master may return the same object from every ``read()`` and overwrite it: copy what
-    you keep (:meth:`copy`).
+    θ3 the absolute lower-arm angle). ``buttons``: bit mask of :data:`DEADMAN`, :data:`CUT`,
+    :data:`MODE`. A master may return the same object from every ``read()`` and overwrite
+    it: copy what you keep (:meth:`copy`).
     """
 
     time: float
@@ -61,6 +64,10 @@ class MasterState:
     @property
     def cut(self) -> bool:
         return bool(self.buttons & CUT)
+
+    @property
+    def mode(self) -> bool:
+        return bool(self.buttons & MODE)
 
     def copy(self) -> MasterState:
         return MasterState(self.time, self.joints.copy(), self.buttons)

@@ -1,0 +1,119 @@
+"""Base-only position-speed command, BPSC (thesis §6.2, eq. 6.5), with clutching.
+
+Joints 2-5 follow the Omni as in PPC (:mod:`strategies.ppc`: q = q_engage + K (u - u_engage)).
+The base joint is driven at the speed of eq. 6.5 (:mod:`strategies.speed`) from the waist's
+displacement Δθm0 = θm1 - θm1_engage against where the operator engaged, and its command
+integrates that speed: q1 ← q1 + s·θ̇s0(Δθm0)·dt, with s = ±1 the sign of the base's
+entry of ``gains`` (+1: stylus left → base turns left). The stylus works as a joystick for
+the base: held to the left, the arm keeps turning left, faster the further it is held out;
+back at the engage angle the base stops. The integrator is clamped to the joint limits
+(``SlaveState.lower/upper``), so it does not wind up past them.
+
+Defaults (``docs/strategies.md``):
+- max_speed θ̇max = 0.315 rad/s: 75 % of the PRL-100's 0.42 rad/s velocity limit in the
+  URDF (the guard's velocity rule allows 100 %; the margin absorbs the cycle-time jitter),
+  about 18 °/s: 120° of base travel in 6.7 s;
+- max_displacement Δθmax = 0.5 rad: about half the waist's ±0.96 rad, so that θ̇max is
+  reached (98.7 %) with the stylus held 29° out, well before the waist's stop; half speed at
+  0.25 rad;
+- b = 500, a = 3.10 (the thesis's shape).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from modelctl.config import _Table
+from modelctl.errors import ConfigError
+from modelctl.model import RobotModel
+from modelctl.seams import MasterState, SlaveState
+from strategies import params as sp
+from strategies.ppc import DEFAULT_GAINS, PositionPosition
+from strategies.speed import A, B, SpeedFunction
+
+#: defaults of the base's speed function (see the module docstring)
+MAX_SPEED_FRACTION = 0.75
+MAX_DISPLACEMENT = 0.5
+DEFAULT_BPSC_GAINS: tuple[float, ...] = (1.0, *DEFAULT_GAINS[1:])
+
+
+class BaseRate:
+    """The base's rate mode: q1 += s·f(θm1 - θm1_centre)·dt, clamped (eq. 6.5)."""
+
+    __slots__ = ("centre", "last_speed", "q", "sign", "speed")
+
+    def __init__(self, speed: SpeedFunction, sign: float) -> None:
+        self.speed, self.sign = speed, sign
+        self.centre = 0.0
+        self.q = 0.0
+        self.last_speed = 0.0
+
+    def recapture(self, waist: float, q1: float) -> None:
+        self.centre, self.q, self.last_speed = float(waist), float(q1), 0.0
+
+    def step(self, waist: float, dt: float, lower: float, upper: float) -> float:
+        self.last_speed = self.sign * self.speed(float(waist) - self.centre)
+        q = self.q + self.last_speed * dt
+        self.q = lower if q < lower else upper if q > upper else q
+        return self.q
+
+
+class BasePositionSpeed(PositionPosition):
+    """BPSC: joints 2-5 as PPC, the base at the speed of eq. 6.5 (integrated)."""
+
+    name = "bpsc"
+
+    def __init__(self, model: RobotModel, gains: np.ndarray, speed: SpeedFunction) -> None:
+        super().__init__(model, gains)
+        self.base = BaseRate(speed, float(np.sign(gains[0])))
+
+    def engage(self, master: MasterState, slave: SlaveState) -> None:
+        super().engage(master, slave)
+        self.base.recapture(master.joints[0], slave.q_sent[0])
+
+    def command(self, master: MasterState, slave: SlaveState, dt: float) -> np.ndarray:
+        if not self.engaged:
+            return super().command(master, slave, dt)
+        out = self.position(master, self._out)
+        lower, upper = self._bounds(slave)
+        np.clip(out, lower, upper, out=out)
+        out[0] = self.base.step(master.joints[0], dt, lower[0], upper[0])
+        return out
+
+
+def speed_from_table(t: _Table, model: RobotModel, joint: int = 0) -> SpeedFunction:
+    """``max_speed``, ``max_displacement``, ``b``, ``a`` of a ``[strategy.*]`` table."""
+    limit = float(model.velocity_limit[joint])
+    default_speed = MAX_SPEED_FRACTION * limit if limit > 0 else 0.3
+    max_speed = t.number_or("max_speed", default_speed, positive=True)
+    if limit > 0 and max_speed > limit:
+        raise ConfigError(f"{t.path}: [{t.section}] max_speed = {max_speed} exceeds the "
+                          f"{model.joint_names[joint]} velocity limit {limit} rad/s of the URDF; "
+                          "use at most that")
+    max_disp = t.number_or("max_displacement", MAX_DISPLACEMENT, positive=True)
+    b = t.number_or("b", B, positive=True)
+    a = t.number_or("a", A, positive=True)
+    if b <= 1.0 or a <= 1.0:
+        raise ConfigError(f"{t.path}: [{t.section}] b = {b}, a = {a}: both must be greater "
+                          "than 1 (eq. 6.5: c = log b / log a > 0)")
+    return SpeedFunction(max_speed, max_disp, b, a)
+
+
+def base_gains(t: _Table, model: RobotModel) -> np.ndarray:
+    k = sp.gains(t, model, DEFAULT_BPSC_GAINS)
+    if abs(k[0]) != 1.0:
+        raise ConfigError(f"{t.path}: [{t.section}] gains[0] = {k[0]} must be 1 or -1 (the "
+                          "base's direction; its speed comes from eq. 6.5)")
+    return k
+
+
+def create(model: RobotModel, params: Mapping[str, Any], where: str) -> BasePositionSpeed:
+    """Base-only position-speed (eq. 6.5): the waist steers the base's speed, joints 2-5 as PPC."""
+    t = sp.table("bpsc", params, where)
+    k = base_gains(t, model)
+    speed = speed_from_table(t, model)
+    t.done()
+    return BasePositionSpeed(model, k, speed)
