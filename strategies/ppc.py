@@ -100,6 +100,7 @@ class PositionPosition:
     def engage(self, master: MasterState, slave: SlaveState) -> None:
         sp.check_master(master.joints, MASTER_JOINTS, self.name)
         self.recapture(master, slave.q_sent)
+        np.copyto(self._out, slave.q_sent)      # the last command, until the first cycle
         self.engaged = True
 
     def command(self, master: MasterState, slave: SlaveState, dt: float) -> np.ndarray:
