@@ -20,8 +20,10 @@ Gains (the thesis gives none; ``docs/strategies.md`` has the derivation). With j
 0 the arm is a two-link arm (a2 + a3 = 0.360 m, then 0.444 m from joint 4 to the cutter
 tip) like the Omni's armature (135/135 mm). The three wire stations (0.35-0.6 m from the
 base, ±60°, cutter tip 2-15 cm above the table) need, with q3 = 0 and the cutter pointing
-down (elbow up): q1 ∈ [-1.05, 1.05], q2 ∈ [-0.98, -0.32], q4 ∈ [1.27, 2.21] (capped at
-the 1.96 soft limit: the closest, lowest corner, R < 0.38 m at 2 cm, needs joint 3).
+down (elbow up): q1 ∈ [-1.05, 1.05], q2 ∈ [-0.98, -0.32], q4 ∈ [1.27, 2.21]. Joint 4's
+1.96 soft limit cuts off the near part: with q3 = 0 the tip reaches 2 cm above the table
+from R = 0.38 m out and 15 cm from 0.44 m; closer stations need joint 3 bent at engage
+(k3 = 0 holds it; q3 = 0.4 reaches 0.35 m at 8 cm).
 
 - k2 = k4 = -1: the arm takes the posture of the Omni's armature (its upper arm and
   forearm at the elevations of the Omni's upper and lower arm; the signs flip because the
