@@ -80,7 +80,9 @@ class Progress:
 
     def __init__(self, stream: Any = sys.stderr, every: float = 0.25) -> None:
         self.stream = stream
-        self.every = every
+        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+        # a terminal gets a line rewritten in place; a log file a line every few seconds
+        self.every = every if self.tty else 5.0
         self._next = 0.0
         self.shown = False
 
@@ -89,7 +91,8 @@ class Progress:
         if now < self._next:
             return
         self._next = now + self.every
-        self.stream.write("\r" + self.line(loop))
+        self.stream.write(("\r" if self.tty else "") + self.line(loop)
+                          + ("" if self.tty else "\n"))
         self.stream.flush()
         self.shown = True
 
@@ -105,7 +108,7 @@ class Progress:
                 f"held {held:5d}  {loop.status:<24}")
 
     def end(self) -> None:
-        if self.shown:
+        if self.shown and self.tty:
             self.stream.write("\n")
             self.stream.flush()
 

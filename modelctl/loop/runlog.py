@@ -1,9 +1,11 @@
 """The run folder: a per-cycle CSV log, an event log and ``summary.json``.
 
 The loop fills one preallocated row per cycle (:meth:`RunLog.row`, :meth:`RunLog.commit`);
-full blocks of rows are formatted and written by a background thread, so the loop never
-waits for the disk. ``summary.json`` is written last (temporary file, then rename): a run
-folder without it is a session that did not end (the process died).
+full blocks of rows are written as raw float64 by a background thread (``cycles.bin``), so
+the loop neither waits for the disk nor competes for the interpreter with text
+formatting; :meth:`RunLog.close` turns them into ``cycles.csv``. ``summary.json`` is written
+last (temporary file, then rename): a run folder without it is a session that did not end
+(the process died; ``cycles.bin`` then holds its rows, ``columns.json`` their names).
 
 ``cycles.csv`` columns (SI units, rad, m, s):
 
@@ -72,8 +74,9 @@ class RunLog:
         self._error: BaseException | None = None
         if folder is not None:
             folder.mkdir(parents=True, exist_ok=False)
-            self._csv = (folder / "cycles.csv").open("w", newline="")
-            self._csv.write(",".join(self.columns) + "\n")
+            with (folder / "columns.json").open("w") as fh:
+                json.dump({"columns": self.columns, "status": self.status_names}, fh)
+            self._bin = (folder / "cycles.bin").open("wb")
             self._thread = threading.Thread(target=self._write, name="runlog", daemon=True)
             self._thread.start()
 
@@ -97,21 +100,30 @@ class RunLog:
         self.events.append({"t": round(float(t), 6), "event": kind, **data})
 
     def _write(self) -> None:
-        status = self.status_index
-        names = self.status_names
         try:
             while True:
                 block = self._queue.get()
                 if block is None:
                     return
-                lines = []
-                for r in block:
-                    cells = [f"{v:.9g}" for v in r]
-                    cells[status] = names[int(r[status])]
-                    lines.append(",".join(cells))
-                self._csv.write("\n".join(lines) + "\n")
+                self._bin.write(block.tobytes())
         except BaseException as exc:  # reported by close()
             self._error = exc
+
+    def _to_csv(self) -> None:
+        assert self.folder is not None
+        raw = self.folder / "cycles.bin"
+        data = np.fromfile(raw, dtype=np.float64).reshape(-1, len(self.columns))
+        status, names = self.status_index, self.status_names
+        tmp = self.folder / "cycles.csv.tmp"
+        with tmp.open("w", newline="") as fh:
+            fh.write(",".join(self.columns) + "\n")
+            for r in data:
+                cells = [f"{v:.9g}" for v in r]
+                cells[status] = names[int(r[status])]
+                fh.write(",".join(cells) + "\n")
+        os.replace(tmp, self.folder / "cycles.csv")
+        raw.unlink()
+        (self.folder / "columns.json").unlink()
 
     def close(self, summary: dict[str, Any] | None) -> None:
         """Write what is left, the events and the summary."""
@@ -119,10 +131,11 @@ class RunLog:
         if self._thread is not None:
             self._queue.put(None)
             self._thread.join()
-            self._csv.close()
+            self._bin.close()
             if self._error is not None:
-                raise OSError(f"writing {self.folder}/cycles.csv failed: {self._error}")
+                raise OSError(f"writing {self.folder}/cycles.bin failed: {self._error}")
             assert self.folder is not None
+            self._to_csv()
             with (self.folder / "events.json").open("w") as fh:
                 json.dump(self.events, fh, indent=1, default=_jsonable)
             if summary is not None:

@@ -50,6 +50,8 @@ from modelctl.smoothing import EWMA
 from modelctl.teleop_settings import TeleopSettings, load_teleop_settings
 from strategies.registry import create as create_strategy
 
+#: reply timeout of the simulated arm's wire, s (see build_session)
+SIM_REPLY_TIMEOUT = 1.0
 #: masters whose time the loop may simulate
 SIMULATED_MASTERS = ("sim", "scripted", "replay")
 #: the acceleration limit given to the driver when the URDF has none (rad/s², device-facts
@@ -173,9 +175,12 @@ def build_session(opts: SessionOptions) -> Session:
     kind = opts.master.partition(":")[0]
     simulated = opts.arm == "sim" and kind in SIMULATED_MASTERS
     clock: Any = SimClock(pace=1.0 if opts.realtime else 0.0) if simulated else RealClock()
+    # the simulated arm answers from a thread of this process: on a loaded machine a reply
+    # can wait for the interpreter longer than a real module's 30 ms; a resent step would
+    # change the simulation, so the simulated wire is given time (real arms: the default)
     arm_config = ArmConfig(joint_ids=tuple(range(1, model.nv + 1)), gripper_id=model.nv + 1,
                            joint_limits=host_limits(model), rate_hz=settings.rate_hz,
-                           options=DriverOptions(timeout=0.1))
+                           options=DriverOptions(timeout=SIM_REPLY_TIMEOUT))
     _check_rate(settings, model.nv, opts.arm)
 
     closers: list[Callable[[], None]] = []

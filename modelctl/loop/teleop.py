@@ -161,6 +161,8 @@ class TeleopLoop:
         self.q_meas[:] = q
         self.q_sent[:] = q
         self.q_start[:] = q
+        # compile and warm what runs every cycle before the first deadline
+        p.guard.check(q, q, p.settings.period)
         self.t0 = p.clock.now()
         self._tip()
 
