@@ -246,8 +246,22 @@ class ScriptedOperator:
         return False
 
     def _station_aim(self) -> tuple[np.ndarray, np.ndarray]:
+        """Where the operator aims: the point of the red wire's middle part closest to
+        where the cutter is seen, plus the aim error of this attempt; and the station's
+        normal. A person cuts a wire anywhere along its middle, not at one point."""
         st = self.task.scene.stations[self._station]
-        return st.red_wire.midpoint + self._aim, st.normal
+        wire = st.red_wire
+        a = wire.a + 0.25 * (wire.b - wire.a)
+        b = wire.b - 0.25 * (wire.b - wire.a)
+        p = self._seen_at(self._t_last - self.skill.reaction_time) \
+            if self._t_last is not None else None
+        if p is None:
+            point = (a + b) / 2.0
+        else:
+            ab = b - a
+            w = float(np.clip(np.dot(p - a, ab) / np.dot(ab, ab), 0.0, 1.0))
+            point = a + w * ab
+        return point + self._aim, st.normal
 
     def _still(self, t: float, ok: bool) -> bool:
         if not ok:
