@@ -7,7 +7,10 @@ integrates that speed: q1 ← q1 + s·θ̇s0(Δθm0)·dt, with s = ±1 the sign 
 entry of ``gains`` (+1: stylus left → base turns left). The stylus works as a joystick for
 the base: held to the left, the arm keeps turning left, faster the further it is held out;
 back at the engage angle the base stops. The integrator is clamped to the joint limits
-(``SlaveState.lower/upper``), so it does not wind up past them.
+(``SlaveState.lower/upper``), so it does not wind up past them, and it may run at most
+``max_lead`` ahead of the configuration the guard last let through (``SlaveState.q_sent``):
+while the guard holds the arm (an obstacle, the table), the command stops running away and
+the arm does not have to catch up by a large step once the guard lets it move again.
 
 Defaults (``docs/strategies.md``):
 - max_speed θ̇max = 0.315 rad/s: 75 % of the PRL-100's 0.42 rad/s velocity limit in the
@@ -16,11 +19,15 @@ Defaults (``docs/strategies.md``):
 - max_displacement Δθmax = 0.5 rad: about half the waist's ±0.96 rad, so that θ̇max is
   reached (98.7 %) with the stylus held 29° out, well before the waist's stop; half speed at
   0.25 rad;
-- b = 500, a = 3.10 (the thesis's shape).
+- b = 500, a = 3.10 (the thesis's shape);
+- max_lead = 0.3 rad: twice the lag of the smoothed base behind the integrator at full
+  speed (θ̇max·dt·(1-α1)/α1 = 0.154 rad with α1 = 0.02 at 100 Hz); a lead smaller than that
+  lag would cap the base's speed.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -38,15 +45,20 @@ from strategies.speed import A, B, SpeedFunction
 MAX_SPEED_FRACTION = 0.75
 MAX_DISPLACEMENT = 0.5
 DEFAULT_BPSC_GAINS: tuple[float, ...] = (1.0, *DEFAULT_GAINS[1:])
+#: how far (rad) the base command may run ahead of the configuration the guard let through
+MAX_LEAD = 0.3
 
 
 class BaseRate:
-    """The base's rate mode: q1 += s·f(θm1 - θm1_centre)·dt, clamped (eq. 6.5)."""
+    """The base's rate mode: q1 += s·f(θm1 - θm1_centre)·dt (eq. 6.5), clamped to the
+    joint limits and to ``max_lead`` around the configuration the guard last let through
+    (anti-windup: while the guard holds the arm, the command does not run away from it).
+    A non-finite waist reading leaves the integrator where it is."""
 
-    __slots__ = ("centre", "last_speed", "q", "sign", "speed")
+    __slots__ = ("centre", "last_speed", "max_lead", "q", "sign", "speed")
 
-    def __init__(self, speed: SpeedFunction, sign: float) -> None:
-        self.speed, self.sign = speed, sign
+    def __init__(self, speed: SpeedFunction, sign: float, max_lead: float = math.inf) -> None:
+        self.speed, self.sign, self.max_lead = speed, sign, max_lead
         self.centre = 0.0
         self.q = 0.0
         self.last_speed = 0.0
@@ -54,11 +66,22 @@ class BaseRate:
     def recapture(self, waist: float, q1: float) -> None:
         self.centre, self.q, self.last_speed = float(waist), float(q1), 0.0
 
-    def step(self, waist: float, dt: float, lower: float, upper: float) -> float:
-        self.last_speed = self.sign * self.speed(float(waist) - self.centre)
+    def step(self, waist: float, dt: float, lower: float, upper: float,
+             sent: float | None = None) -> float:
+        d = float(waist) - self.centre
+        if not math.isfinite(d):
+            self.last_speed = 0.0
+            return self.q
+        self.last_speed = self.sign * self.speed(d)
         q = self.q + self.last_speed * dt
-        self.q = lower if q < lower else upper if q > upper else q
-        return self.q
+        if sent is not None:     # the lead window stops it running further, never pulls back
+            if q > sent + self.max_lead and q > self.q:
+                q = max(self.q, sent + self.max_lead)
+            elif q < sent - self.max_lead and q < self.q:
+                q = min(self.q, sent - self.max_lead)
+        q = lower if q < lower else upper if q > upper else q
+        self.q = q
+        return q
 
 
 class BasePositionSpeed(PositionPosition):
@@ -66,9 +89,10 @@ class BasePositionSpeed(PositionPosition):
 
     name = "bpsc"
 
-    def __init__(self, model: RobotModel, gains: np.ndarray, speed: SpeedFunction) -> None:
+    def __init__(self, model: RobotModel, gains: np.ndarray, speed: SpeedFunction,
+                 max_lead: float = MAX_LEAD) -> None:
         super().__init__(model, gains)
-        self.base = BaseRate(speed, float(np.sign(gains[0])))
+        self.base = BaseRate(speed, float(np.sign(gains[0])), max_lead)
 
     def engage(self, master: MasterState, slave: SlaveState) -> None:
         super().engage(master, slave)
@@ -80,7 +104,7 @@ class BasePositionSpeed(PositionPosition):
         out = self.position(master, self._out)
         lower, upper = self._bounds(slave)
         np.clip(out, lower, upper, out=out)
-        out[0] = self.base.step(master.joints[0], dt, lower[0], upper[0])
+        out[0] = self.base.step(master.joints[0], dt, lower[0], upper[0], slave.q_sent[0])
         return out
 
 
@@ -115,5 +139,6 @@ def create(model: RobotModel, params: Mapping[str, Any], where: str) -> BasePosi
     t = sp.table("bpsc", params, where)
     k = base_gains(t, model)
     speed = speed_from_table(t, model)
+    lead = t.number_or("max_lead", MAX_LEAD, positive=True)
     t.done()
-    return BasePositionSpeed(model, k, speed)
+    return BasePositionSpeed(model, k, speed, lead)

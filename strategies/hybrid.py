@@ -47,7 +47,7 @@ from modelctl.errors import ConfigError
 from modelctl.model import RobotModel
 from modelctl.seams import MODE, MasterState, SlaveState
 from strategies import params as sp
-from strategies.bpsc import BaseRate, speed_from_table
+from strategies.bpsc import MAX_LEAD, BaseRate, speed_from_table
 from strategies.master_speed import FilteredSpeed
 from strategies.ppc import DEFAULT_GAINS, PositionPosition
 from strategies.speed import SpeedFunction
@@ -65,13 +65,13 @@ class Hybrid(PositionPosition):
     def __init__(self, model: RobotModel, gains: np.ndarray, speed: SpeedFunction, *,
                  switching: str = "auto", speed_on: float = 0.8, speed_off: float = 0.2,
                  speed_filter: float = 0.05, return_band: float = 0.1, near: float = 0.05,
-                 far: float = 0.08) -> None:
+                 far: float = 0.08, max_lead: float = MAX_LEAD) -> None:
         super().__init__(model, gains)
         if switching not in SWITCHING:
             raise ValueError(f"switching must be one of {SWITCHING}")
         if not (0 <= speed_off < speed_on and 0 <= near < far and return_band > 0):
             raise ValueError("need speed_off < speed_on, near < far, return_band > 0")
-        self.base = BaseRate(speed, float(np.sign(gains[0]) or 1.0))
+        self.base = BaseRate(speed, float(np.sign(gains[0]) or 1.0), max_lead)
         self.switching = switching
         self.speed_on, self.speed_off = speed_on, speed_off
         self.return_band, self.near, self.far = return_band, near, far
@@ -113,7 +113,7 @@ class Hybrid(PositionPosition):
         lower, upper = self._bounds(slave)
         np.clip(out, lower, upper, out=out)
         if self.mode == PS:
-            out[0] = self.base.step(master.joints[0], dt, lower[0], upper[0])
+            out[0] = self.base.step(master.joints[0], dt, lower[0], upper[0], slave.q_sent[0])
         return out
 
 
@@ -133,6 +133,7 @@ def create(model: RobotModel, params: Mapping[str, Any], where: str) -> Hybrid:
         ("speed_on", 0.8), ("speed_off", 0.2), ("return_band", 0.1), ("near", 0.05),
         ("far", 0.08))}
     kw["speed_filter"] = t.number_or("speed_filter", 0.05, positive=True)
+    kw["max_lead"] = t.number_or("max_lead", MAX_LEAD, positive=True)
     if kw["return_band"] <= 0.0:
         raise ConfigError(f"{t.path}: [{t.section}] return_band must be positive (rad)")
     for low, high in (("speed_off", "speed_on"), ("near", "far")):

@@ -5,7 +5,8 @@ v ← v + β (v_raw - v), β = 1 - exp(-dt/τ). The Omni's gimbal potentiometers
 encoders' quantisation (about 4e-4 rad) make the raw difference noisy at 100 Hz
 (4e-4 rad / 0.01 s = 0.04 rad/s per count); τ = 0.05 s keeps a count's step under
 0.01 rad/s while following a deliberate swing within a few cycles. The same reading twice
-(a master that has not updated) counts as zero speed for that cycle.
+(a master that has not updated) counts as zero speed for that cycle; a non-finite reading
+is skipped.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ class FilteredSpeed:
 
     def step(self, theta: float, dt: float) -> float:
         """Update with the new reading ``theta`` after ``dt`` s; returns the filtered |speed|."""
-        if dt <= 0.0:
+        if not (dt > 0.0 and math.isfinite(theta)):   # a bad reading: keep the estimate
             return abs(self._v)
         if dt != self._dt:                     # recomputed only when the cycle time changes
             self._dt, self._beta = dt, -math.expm1(-dt / self.tau)

@@ -85,9 +85,39 @@ def test_defaults(arm):
     ({"max_displacement": 0}, "max_displacement = 0.0 must be a positive"),
     ({"b": 1.0}, "both must be greater than 1"),
     ({"speed": 1}, "unknown key(s) speed"),
+    ({"max_lead": 0}, "max_lead = 0.0 must be a positive"),
 ])
 def test_bad_parameters_are_one_line(arm, params, fragment):
     with pytest.raises(ConfigError) as exc:
         create("bpsc", arm, params, "arm.teleop.toml")
     msg = str(exc.value)
     assert fragment in msg and "arm.teleop.toml: [strategy.bpsc]" in msg and "\n" not in msg
+
+
+def test_the_command_stops_running_ahead_while_the_guard_holds(arm, make_master, make_slave):
+    s = bpsc.create(arm, {"max_lead": 0.2}, "t.toml")
+    sl = make_slave(arm, HOME)                       # q_sent never changes: held
+    s.engage(make_master([0.0, 0.5, 0.5, 0.0]), sl)
+    for _ in range(300):                             # 3 s at full speed
+        q1 = s.command(make_master([0.9, 0.5, 0.5, 0.0]), sl, 0.01)[0]
+    assert q1 == pytest.approx(0.2 + 0.2)
+    back = s.command(make_master([-0.9, 0.5, 0.5, 0.0]), sl, 0.01)[0]
+    assert q1 - 0.01 * 0.315 < back < q1             # turns back at once, no jump
+    # the guard lets the arm follow: the window moves with q_sent, no step bigger than θ̇max·dt
+    s.engage(make_master([0.0, 0.5, 0.5, 0.0]), sl)
+    prev = sl.q_sent[0]
+    for _ in range(300):
+        q1 = s.command(make_master([0.9, 0.5, 0.5, 0.0]), sl, 0.01)[0]
+        assert 0 <= q1 - prev <= 0.01 * 0.315 + 1e-12
+        sl.q_sent[0] = prev = q1
+    assert q1 > 0.2 + 0.8
+
+
+def test_a_non_finite_waist_reading_leaves_the_base_where_it_is(arm, make_master, make_slave):
+    s = bpsc.create(arm, {}, "t.toml")
+    sl = make_slave(arm, HOME)
+    s.engage(make_master([0.0, 0.5, 0.5, 0.0]), sl)
+    q1 = s.command(make_master([0.5, 0.5, 0.5, 0.0]), sl, 0.01)[0]
+    q = s.command(make_master([float("nan"), 0.5, 0.5, 0.0]), sl, 0.01)
+    assert q[0] == q1                               # (the guard holds the NaN joints anyway)
+    assert s.command(make_master([0.5, 0.5, 0.5, 0.0]), sl, 0.01)[0] > q1

@@ -35,6 +35,7 @@ def run(s, arm, make_master, make_slave, waist, clearance=None, buttons=None,
         sl.clearance = float(clearance[k])
         m = make_master([waist[k], *others], t=k * DT, buttons=int(buttons[k]))
         qs.append(s.command(m, sl, DT).copy())
+        sl.q_sent[:] = qs[-1]                 # the guard let it through
         modes.append(s.mode)
         us.append(omni_u(m.joints, u).copy())
     return np.array(qs), modes, np.array(us)
@@ -153,6 +154,8 @@ def test_continuous_across_every_switch(arm, make_master, make_slave, steps, swi
         sl.clearance = c
         m = make_master(th, buttons=DEADMAN | (MODE if mode else 0))
         qs.append(s.command(m, sl, DT).copy())
+        if c > 0.02:                          # the guard lets it through unless very near
+            sl.q_sent[:] = qs[-1]
         modes.append(s.mode)
         us.append(omni_u(m.joints, u).copy())
     assert_continuous(s, qs, modes, np.array(us), HOME, u_first)
@@ -168,6 +171,9 @@ def test_master_speed_estimate_is_filtered(arm):
         v = f.step(0.01 * k, DT)
     assert v == pytest.approx(1.0, rel=1e-6)
     assert f.step(0.01 * 199, DT) == pytest.approx((1 - beta) * 1.0)   # a repeated reading
+    held = f.value
+    assert f.step(float("nan"), DT) == abs(held)                       # a bad one: skipped
+    assert f.step(0.01 * 199, DT) == pytest.approx((1 - beta) * held)
 
 
 @pytest.mark.parametrize("params, fragment", [

@@ -117,3 +117,12 @@ def test_a_master_without_enough_joints_is_refused(arm, make_slave):
     s = ppc.create(arm, {}, "t.toml")
     with pytest.raises(ConfigError, match="at least 4 joints"):
         s.engage(MasterState(0.0, np.zeros(3), 2), make_slave(arm, HOME))
+
+
+def test_engaging_on_a_non_finite_reading_is_refused(arm, make_master, make_slave):
+    from modelctl.errors import InputError
+    s = ppc.create(arm, {}, "t.toml")
+    with pytest.raises(InputError, match="non-finite"):
+        s.engage(make_master([0.0, float("nan"), 0.5, 0.0]), make_slave(arm, HOME))
+    with pytest.raises(InputError, match="non-finite"):
+        s.engage(make_master([0.0, 0.5, 0.5, 0.0]), make_slave(arm, [np.inf, 0, 0, 0, 0]))
