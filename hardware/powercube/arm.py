@@ -19,8 +19,10 @@ import can
 import numpy as np
 
 from . import protocol as p
-from .driver import CyclicStep, DriverOptions, Limits, PowerCube
-from .errors import CommandError, NeedsPowerCycle, PowerCubeError
+from .cyclic import CyclicStep
+from .driver import DriverOptions, Limits, PowerCube
+from .errors import CommandError, ModuleFault, NeedsPowerCycle, PowerCubeError
+from .gripper import Gripper
 from .initstring import bus_config
 
 log = logging.getLogger(__name__)
@@ -42,9 +44,12 @@ THESIS_GRIPPER_LIMITS = Limits(0.001, 0.060, 0.082, 0.2)
 @dataclass(frozen=True)
 class ArmConfig:
     """How :class:`PowerCubeArm` opens and prepares the arm. ``init`` is a vendor init
-    string or a python-can configuration (protocol reference §7). ``sync_motion``: set
-    SYNC_MOTION on the joints as thesis Appendix 1 does (True), clear it (False), or leave
-    it as read (None). ``rate_hz`` is the loop rate the bus budget is checked against."""
+    string or a python-can configuration (protocol reference §7). ``sync_motion``: clear
+    SYNC_MOTION on every module (False, the default: the IPA driver removed setSyncMotion
+    from its start-up and recovery, the KTH driver has it commented out), set it as thesis
+    Appendix 1 does for its synchronised move (True; the driver then tracks queued moves),
+    or leave it as read (None). ``rate_hz`` is the loop rate the bus budget is checked
+    against."""
 
     init: str | Mapping[str, Any] = "ESD:2,1000"
     joint_ids: tuple[int, ...] = (1, 2, 3, 4, 5)
@@ -54,7 +59,7 @@ class ArmConfig:
     rate_hz: float = 100.0
     horizon: float = 0.01
     max_dt: float = 0.05
-    sync_motion: bool | None = True
+    sync_motion: bool | None = False
     home_joints: bool = False
     gripper_vel: float = 0.04
     gripper_acc: float = 0.2
@@ -96,90 +101,6 @@ class ArmState:
         return any(f & p.ShortState.MOTION for f in self.flags)
 
 
-class Gripper:
-    """The linear gripper module: openings in metres, 1.0 … 60.0 mm (thesis Appendix 1),
-    commanded with ``moveRamp`` as the thesis says."""
-
-    def __init__(self, driver: PowerCube, module: int, *, vel: float, acc: float,
-                 close_m: float, open_m: float, motion_timeout: float) -> None:
-        self.driver = driver
-        self.module = module
-        self.vel = vel
-        self.acc = acc
-        self.close_m = driver.check_position(module, close_m)
-        self.open_m = driver.check_position(module, open_m)
-        self.motion_timeout = motion_timeout
-        self._phase: str | None = None
-        self._target = 0.0
-        self._deadline = 0.0
-
-    def position(self) -> float:
-        """Current opening, m."""
-        return self.driver.position(self.module)
-
-    def move(self, opening: float, vel: float | None = None, acc: float | None = None) -> None:
-        """``PCube_moveRamp(pos, vel, acc)`` to ``opening`` m; refused before sending below
-        1.0 mm or above 60.0 mm (:class:`GripperLimitError`)."""
-        self.driver.move_ramp(self.module, opening, vel or self.vel, acc or self.acc)
-        info = self.driver.info.get(self.module)
-        if info is not None and info.sync_motion:
-            self.driver.start_motion_all()
-        self._target = float(opening)
-
-    def wait(self, timeout: float | None = None) -> None:
-        """Wait until the gripper stops moving (thesis Appendix 1's loop)."""
-        self.driver.wait_motion_end([self.module], timeout or self.motion_timeout)
-
-    def cut(self, wait: bool = True) -> None:
-        """Close the cutter and reopen it (thesis §9.1: the blue stylus button). ``wait``:
-        block until done; otherwise start it and let :meth:`poll` (called by
-        :meth:`PowerCubeArm.send` every cycle) advance it."""
-        if wait:
-            self.move(self.close_m)
-            self.wait()
-            self.move(self.open_m)
-            self.wait()
-            return
-        if self._phase is None:
-            self.move(self.close_m)
-            self._phase = "closing"
-            self._deadline = self.driver.clock.now() + self.motion_timeout
-
-    @property
-    def cutting(self) -> bool:
-        """A non-blocking cut is in progress."""
-        return self._phase is not None
-
-    def _arrived(self) -> bool:
-        info = self.driver.info.get(self.module)
-        if info is not None and p.supports_pos_state_dio(info.version):
-            pos, short, _ = self.driver.pos_state_dio(self.module)
-            if short & p.ShortState.NOT_OK:
-                self.driver._check_not_ok(self.module)
-            return not short & p.ShortState.MOTION and abs(pos - self._target) < 5e-4
-        word = self.driver.state(self.module)
-        self.driver._raise_if_fault(self.module, word)
-        return p.motion_finished(word)
-
-    def poll(self) -> None:
-        """Advance a non-blocking cut by one state read."""
-        if self._phase is None:
-            return
-        if not self._arrived():
-            if self.driver.clock.now() > self._deadline:
-                self._phase = None
-                self.driver.halt_all("gripper cut did not finish in time")
-                raise PowerCubeError(f"gripper (module {self.module}) did not finish the cut "
-                                     f"within {self.motion_timeout} s; the arm was halted")
-            return
-        if self._phase == "closing":
-            self.move(self.open_m)
-            self._phase = "opening"
-            self._deadline = self.driver.clock.now() + self.motion_timeout
-        else:
-            self._phase = None
-
-
 class PowerCubeArm:
     """The Arm seam: ``start()``, ``read()``, ``send(q, dt)``, ``halt(reason)``,
     ``gripper``, ``close()``. Pass ``bus`` to use an already open python-can bus."""
@@ -216,6 +137,7 @@ class PowerCubeArm:
                                  clock=self.clock)
         self.driver = drv
         try:
+            _refuse_watchdog(drv)
             drv.rate_warning(c.rate_hz, len(c.joint_ids))
             self._reset_with_retries()
             if c.gripper_id is not None and drv.home_if_needed(c.gripper_id, c.homing_timeout):
@@ -227,8 +149,8 @@ class PowerCubeArm:
                     log.warning("joint module %d reports HOME clear; PRL modules are not homed "
                                 "(reference §9.1): set home_joints=True if this one needs it", j)
             if c.sync_motion is not None:
-                for j in c.joint_ids:
-                    drv.set_sync_motion(j, c.sync_motion)
+                for m in ids:
+                    drv.set_sync_motion(m, c.sync_motion)
             self._use_0x62 = all(p.supports_pos_state_dio(drv.info[j].version)
                                  for j in c.joint_ids)
             self._cyclic = drv.cyclic(c.joint_ids, horizon=c.horizon, max_dt=c.max_dt)
@@ -350,6 +272,18 @@ class PowerCubeArm:
             drv.move_pos(j, float(v))
         drv.start_motion_all()
         drv.wait_motion_end(list(self.config.joint_ids), timeout or self.config.motion_timeout)
+
+
+def _refuse_watchdog(drv: PowerCube) -> None:
+    """A module whose config word has WATCHDOG_ENABLE is refused at start-up: this driver
+    does not serve the watchdog (its timeout and reaction are unknown, reference §6.4; the
+    step commands already stop a lost host within one step time, §9.7)."""
+    for m, info in drv.info.items():
+        if info.act_config & p.Config.WATCHDOG_ENABLE:
+            raise ModuleFault(
+                f"module {m} has WATCHDOG_ENABLE set in its config word (0x{info.act_config:08X})"
+                ": this driver does not serve the module watchdog; clear bit 0x01000000 with "
+                "the vendor tool before using the arm", m, info.state)
 
 
 def _bitrate_of(init: str | Mapping[str, Any]) -> int | None:

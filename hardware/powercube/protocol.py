@@ -352,11 +352,12 @@ class Config(IntFlag):
     SWR_ENABLED = 0x00000100
     SWR_LOW_ACTIVE = 0x00000200
     SWR_EQ_POSLIMIT = 0x00000400
+    # libm5api m5apiw32.h and KTH powercube_defines.h agree on these (issue 14 point 6)
     SW1_ENABLED = 0x00000800
-    SW2_ENABLED = 0x00001000
-    SW1_LOW_ACTIVE = 0x00002000
-    SW2_LOW_ACTIVE = 0x00004000
-    SW1_EQ_POSLIMIT = 0x00008000
+    SW1_LOW_ACTIVE = 0x00001000
+    SW1_EQ_POSLIMIT = 0x00002000
+    SW2_ENABLED = 0x00004000
+    SW2_LOW_ACTIVE = 0x00008000
     SW2_EQ_POSLIMIT = 0x00010000
     LINEAR = 0x00020000
     OPENBRAKE_ON_SW2 = 0x00040000
@@ -410,9 +411,12 @@ def supports_setup_word(version: int) -> bool:
 
 
 def supports_pos_state_dio(version: int) -> bool:
-    """``ACT_FPOSSTATEDIO`` (0x62) gate of libm5api: ≥ 0x2518 and not 0x3500…0x3517
-    (ref §3.2)."""
-    return version >= 0x2518 and not 0x3500 <= version <= 0x3517
+    """``ACT_FPOSSTATEDIO`` (0x62) gate of the IPA driver, which ran on real PRL arms:
+    version > 0x3518, or 0x2518 < version < 0x3000 (ref §3.2, PowerCubeCtrl.h
+    ``VERSION_ELECTR*``). It is stricter than libm5api's (≥ 0x2518 and not
+    0x3500…0x3517): where the two differ the driver reads 0x3C and 0x27 instead, which costs
+    one more request but cannot ask a firmware for a read it lacks."""
+    return version > 0x3518 or 0x2518 < version < 0x3000
 
 
 #: Host-side API error codes of the C library, for reading old logs (ref §5.6).

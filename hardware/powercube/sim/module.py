@@ -11,6 +11,17 @@ module that needs homing and is not homed sets ERROR; a step command arriving wh
 runs is buffered (FULLBUFFER), a newer one replacing the buffered one; a linear module told
 to go below its real minimum (the thesis's 1.0 mm) ends in a power fault once it gets
 there; RESET stops motion.
+
+Inventions without a public source (each marked ``ASSUMPTION`` where it is made, and listed
+in ``docs/powercube-driver.md``; no driver test relies on one alone): a refused SET is
+answered ``08 pp 00``; unicast ``07`` (watchdog) and ``10`` (save parameters) are answered
+with a one-byte echo; a GET of a parameter the simulator does not know gets no reply; HALT
+sets HALT without ERROR; RESET and HALT drop a command queued under SYNC_MOTION.
+
+``ModuleSpec.direction`` / ``zero_offset`` model a module mounted the other way round or
+with its zero elsewhere than the model's (issue 13): the simulated module's own
+coordinates are all it reports, and the arm's link angle is
+``model_angle = zero_offset + direction · module_position`` (:meth:`SimModule.link_position`).
 """
 
 from __future__ import annotations
@@ -36,7 +47,9 @@ class ModuleSpec:
     """Parameters of one simulated module (rad or m). ``home_vel``'s sign sets the homing
     direction (reference §3.2); ``real_min`` is the gripper's real minimum (thesis
     Appendix 1: 1.0 mm); ``not_ok_mask`` chooses which state bits set the short state's
-    NOT_OK (reference §5.2, D)."""
+    NOT_OK (reference §5.2, D). ``direction`` (+1/−1) and ``zero_offset`` (rad or m) place
+    the module on the simulated link: ``link = zero_offset + direction · module position``
+    (the map the host must know, issue 13)."""
 
     module_id: int
     linear: bool = False
@@ -60,6 +73,12 @@ class ModuleSpec:
     watchdog_timeout: float = 0.1
     act_config: int = 0
     extra_params: dict[int, float | int] = field(default_factory=dict)
+    direction: int = 1
+    zero_offset: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.direction not in (1, -1):
+            raise ValueError(f"module {self.module_id}: direction must be +1 or -1")
 
     @property
     def def_config(self) -> int:
@@ -159,7 +178,7 @@ class SimModule:
 
     def reset(self) -> None:
         """RESET (reference §5.1): clears resettable faults; power-cycle faults stay."""
-        self._stop()
+        self._stop()  # ASSUMPTION: drops a command queued under SYNC_MOTION
         self.word |= S.RAMP_END
         if self.word & p.POWER_CYCLE_BITS:
             self.word |= S.ERROR | S.POWERFAULT
@@ -367,6 +386,11 @@ class SimModule:
             return None
         return values.get(param)
 
+    def link_position(self) -> float:
+        """Where the simulated link is, in the model's coordinates (``ModuleSpec.direction``
+        and ``zero_offset``): what an observer of the arm would measure."""
+        return self.spec.zero_offset + self.spec.direction * self.x
+
     def short_state(self) -> int:
         return p.state_to_short(int(self.word), self.spec.not_ok_mask)
 
@@ -404,12 +428,14 @@ class SimModule:
         cmd = data[0]
         if cmd in (p.Cmd.RESET, p.Cmd.HOME, p.Cmd.HALT, p.Cmd.RECALC_PID, p.Cmd.WATCHDOG,
                    p.Cmd.SAVE_PARAMS):
+            # ASSUMPTION for WATCHDOG (07) and SAVE_PARAMS (10): unicast, they are answered
+            # with a one-byte echo like RESET/HOME/HALT (no source shows their reply)
             self._bare(cmd, now)
             return bytes((cmd,))
         if cmd == p.Cmd.GET_PARAM and len(data) >= 2:
             value = self.get_value(data[1])
             if value is None:
-                return None
+                return None  # ASSUMPTION: an unknown/unsupported GET is not answered
             fmt = "<" + p.PARAM_TYPES[data[1]]
             args = value if isinstance(value, tuple) else (value,)
             if "f" not in fmt:
@@ -418,6 +444,7 @@ class SimModule:
             return bytes(data[:2]) + struct.pack(fmt, *args)
         if cmd == p.Cmd.SET_PARAM and len(data) >= 3:
             ok = self._set(data[1], bytes(data[2:]))
+            # ASSUMPTION: a refused SET is answered 08 pp 00 (no source says how)
             return bytes((p.Cmd.SET_PARAM, data[1], p.ACK_OK if ok else 0x00))
         if cmd == p.Cmd.SET_MOVE and len(data) >= 6:
             return self._move(bytes(data), now)
@@ -437,8 +464,8 @@ class SimModule:
             else:
                 self.word |= S.HOME
         elif cmd == p.Cmd.HALT:
-            self._stop()
-            self.word |= S.HALT
+            self._stop()  # ASSUMPTION: drops a command queued under SYNC_MOTION
+            self.word |= S.HALT  # ASSUMPTION: HALT without ERROR
         elif cmd == p.Cmd.WATCHDOG:
             self.last_watchdog = now
         elif cmd == p.Cmd.SAVE_PARAMS:

@@ -35,6 +35,7 @@ log = logging.getLogger(__name__)
 @dataclass
 class _Faults:
     drop: int = 0
+    rewrite: tuple[bytes, bytes] | None = None  # (reply prefix, replacement), test-defined
     delay: float = 0.0
     delay_count: int | None = None
     silent: bool = False
@@ -50,6 +51,8 @@ class ModuleSnapshot:
     state: p.State
     mode: str
     act_config: int
+    #: the link's angle in the model's coordinates (``ModuleSpec.direction``/``zero_offset``)
+    link_position: float = 0.0
 
 
 class SimulatedArm:
@@ -171,6 +174,8 @@ class SimulatedArm:
             f.drop -= 1
             self.replies_dropped += 1
             return
+        if f.rewrite is not None and data.startswith(f.rewrite[0]):
+            data = f.rewrite[1]
         msg = can.Message(arbitration_id=p.ID_ACK + module, data=data, is_extended_id=False)
         now = time.monotonic()
         due = now
@@ -208,7 +213,8 @@ class SimulatedArm:
         with self._lock:
             m = self.modules[module]
             m.advance(self.clock())
-            return ModuleSnapshot(m.id, m.x, m.v, p.State(int(m.word)), m.mode, m.act_config)
+            return ModuleSnapshot(m.id, m.x, m.v, p.State(int(m.word)), m.mode, m.act_config,
+                                  m.link_position())
 
     def wait_handled(self, count: int, timeout: float = 2.0) -> bool:
         """Wait until at least ``count`` frames have been handled (an event, not a sleep)."""
@@ -238,6 +244,14 @@ class SimulatedArm:
             return [(m.id, f) for m in self.modules.values() for f in m.forbidden]
 
     # -- fault injection -------------------------------------------------------------------
+
+    def rewrite_replies(self, module: int, prefix: bytes, replacement: bytes | None) -> None:
+        """Fault injection: every reply of ``module`` starting with ``prefix`` is replaced by
+        ``replacement`` (None: stop). For replies a test defines, e.g. a firmware that answers
+        a SET without the 0x64 byte."""
+        with self._lock:
+            self._faults[module].rewrite = None if replacement is None else (
+                bytes(prefix), bytes(replacement))
 
     def drop_replies(self, module: int, count: int = 1) -> None:
         """Do not send the next ``count`` replies of ``module``."""
@@ -285,3 +299,4 @@ class SimulatedArm:
         with self._lock:
             for f in self._faults.values():
                 f.drop, f.delay, f.delay_count, f.silent = 0, 0.0, None, False
+                f.rewrite = None

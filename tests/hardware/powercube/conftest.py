@@ -12,7 +12,7 @@ from hardware.powercube.sim import SimulatedArm, thesis_arm_specs
 
 #: Generous reply timeout: the in-process virtual bus sees thread stalls of tens of ms on a
 #: loaded 2-core machine (the hardware default is 30 ms).
-TEST_OPTIONS = DriverOptions(timeout=0.25)
+TEST_OPTIONS = DriverOptions(timeout=0.25, halt_wait=0.0, reset_wait=0.0)
 IDS = (1, 2, 3, 4, 5, 6)
 _count = itertools.count()
 

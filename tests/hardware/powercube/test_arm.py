@@ -16,7 +16,9 @@ from hardware.powercube.errors import ArmHalted, CommandError, GripperLimitError
 from hardware.powercube.sim import SimulatedArmSession, start_simulated_arm
 
 S = p.State
-CONFIG = ArmConfig(options=DriverOptions(timeout=0.25), rate_hz=100.0)
+#: recovery waits off on the wall clock (their order and length: test_recovery_timing)
+CONFIG = ArmConfig(options=DriverOptions(timeout=0.25, halt_wait=0.0, reset_wait=0.0),
+                   rate_hz=100.0)
 
 
 @pytest.fixture
@@ -30,8 +32,8 @@ def test_start_prepares_the_arm(session: SimulatedArmSession) -> None:
     sim, arm = session.sim, session.arm
     assert sim.snapshot(6).state & S.HOME  # the gripper was homed (thesis Appendix 1)
     assert not sim.snapshot(6).state & S.ERROR
-    for j in (1, 2, 3, 4, 5):
-        assert sim.snapshot(j).act_config & p.Config.SYNC_MOTION
+    for m in (1, 2, 3, 4, 5, 6):  # SYNC_MOTION off unless asked (IPA, KTH; issue 14)
+        assert not sim.snapshot(m).act_config & p.Config.SYNC_MOTION
     state = arm.read()
     assert isinstance(state, ArmState)
     assert state.q.shape == (5,) and state.ok and not state.moving

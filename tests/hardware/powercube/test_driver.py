@@ -178,13 +178,33 @@ def test_cyclic_command_frames(cube: PowerCube, sim: SimulatedArm) -> None:
     assert cyc.position.shape == (5,) and (cyc.short_state & p.ShortState.NOT_OK == 0).all()
 
 
-def test_cyclic_clamps_steps_to_the_velocity_limit(cube: PowerCube, sim: SimulatedArm) -> None:
+def test_cyclic_refuses_steps_beyond_the_velocity_limit(cube: PowerCube, sim: SimulatedArm
+                                                         ) -> None:
+    """Nothing but the judged configuration is sent: a step the velocity limit forbids is
+    refused and halts the arm (it used to be clipped into a configuration nobody judged)."""
     cyc = cube.cyclic([1, 2, 3, 4, 5], horizon=0.01)
-    cyc.send(np.array([1.0, 0.0, 0.0, 0.0, 0.0]), 0.01)
+    cyc.prime()
+    # host limit of module 1 is its own 0.66 rad/s here: dt = 10 ms → 0.0066 rad allowed
+    cyc.send(np.array([0.0066, 0.0, 0.0, 0.0, 0.0]), 0.01)
     (sent,) = struct.unpack_from("<f", frames_to(sim, 0x0E1)[-1], 2)
-    # host limit of module 1 is its own 0.66 rad/s here: dt = 10 ms → 0.0066 rad
-    assert sent == pytest.approx(0.66 * 0.01, rel=1e-5)
-    assert cube.stats.clamped == 1
+    assert sent == pytest.approx(0.0066, rel=1e-6)
+    before = len(frames_to(sim, 0x0E1))
+    with pytest.raises(LimitError, match=r"module 1 \+0\.00700 \(allowed ±0\.00660\)"):
+        cyc.send(np.array([0.0136, 0.0, 0.0, 0.0, 0.0]), 0.01)
+    assert len(frames_to(sim, 0x0E1)) == before and cube.halted is not None
+    assert cube.stats.clamped == 0
+
+
+def test_cyclic_restarts_from_the_arm_after_another_move(cube: PowerCube, sim: SimulatedArm
+                                                         ) -> None:
+    """After a ramp move of a joint the cyclic command starts from where the joints are,
+    not from its own stale last target."""
+    cyc = cube.cyclic([1, 2, 3, 4, 5], horizon=0.01)
+    cyc.send(np.zeros(5), 0.01)
+    cube.move_ramp(1, 0.1, 0.3, 0.8)
+    cube.wait_motion_end([1], timeout=10.0)
+    cyc.send(np.array([0.1, 0.0, 0.0, 0.0, 0.0]), 0.01)  # 0.1 from the old target: fine now
+    assert cube.halted is None
 
 
 @pytest.mark.parametrize(

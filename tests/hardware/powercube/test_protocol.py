@@ -344,8 +344,11 @@ def test_config_bits(name: str, value: int) -> None:
 def test_setup_bits_and_firmware_gates() -> None:
     assert (p.Setup.RESOLVER, p.Setup.ABSOLUTE_FEEDBACK, p.Setup.USE_CANOPEN) == (
         0x2, 0x4, 0x2000)
-    assert p.supports_pos_state_dio(0x4638) and p.supports_pos_state_dio(0x3518)
-    assert not p.supports_pos_state_dio(0x3517) and not p.supports_pos_state_dio(0x2517)
+    # the IPA gate: > 0x3518, or strictly between 0x2518 and 0x3000
+    assert p.supports_pos_state_dio(0x4638) and p.supports_pos_state_dio(0x3519)
+    assert p.supports_pos_state_dio(0x2519) and p.supports_pos_state_dio(0x2FFF)
+    for version in (0x3518, 0x3517, 0x3000, 0x3400, 0x2518, 0x2517):
+        assert not p.supports_pos_state_dio(version)
     assert p.supports_setup_word(0x3500) and not p.supports_setup_word(0x34FF)
 
 
@@ -385,3 +388,11 @@ def test_position_round_trip_is_float32(x: float) -> None:
 def test_state_word_round_trip(word: int) -> None:
     reply = bytes.fromhex("0A 27") + struct.pack("<I", word)
     assert p.decode_get_reply(0x27, reply) == word
+
+
+@pytest.mark.parametrize(("name", "value"), [
+    ("SW1_ENABLED", 0x800), ("SW1_LOW_ACTIVE", 0x1000), ("SW1_EQ_POSLIMIT", 0x2000),
+    ("SW2_ENABLED", 0x4000), ("SW2_LOW_ACTIVE", 0x8000), ("SW2_EQ_POSLIMIT", 0x10000)])
+def test_limit_switch_config_bits(name: str, value: int) -> None:
+    """libm5api's m5apiw32.h and KTH's powercube_defines.h (reference §5.3)."""
+    assert p.Config[name] == value
