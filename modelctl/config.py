@@ -192,7 +192,7 @@ def load_config(urdf: str | Path, required: bool = False) -> RobotConfig:
             raw: dict[str, Any] = tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc}); fix the file") from None
-    known = (*_SECTIONS, *SAFETY_SECTIONS)
+    known = (*_SECTIONS, *SAFETY_SECTIONS, "arm")  # [arm]: hardware/powercube/settings.py
     unknown = sorted(set(raw) - set(known))
     if unknown:
         raise ConfigError(f"{path}: unknown section(s) [{'], ['.join(unknown)}]; "

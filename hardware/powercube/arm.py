@@ -18,6 +18,7 @@ from typing import Any
 import can
 import numpy as np
 
+from ..jointmap import JointMap
 from . import protocol as p
 from .cyclic import CyclicStep
 from .driver import DriverOptions, Limits, PowerCube
@@ -49,7 +50,11 @@ class ArmConfig:
     from its start-up and recovery, the KTH driver has it commented out), set it as thesis
     Appendix 1 does for its synchronised move (True; the driver then tracks queued moves),
     or leave it as read (None). ``rate_hz`` is the loop rate the bus budget is checked
-    against."""
+    against. ``joint_limits`` are in the model's coordinates; ``joint_map`` (default: the
+    identity) converts between model joint values and module positions, in
+    :class:`PowerCubeArm` only. At start the modules' own limits, converted through the map,
+    must contain ``joint_limits`` (within ``limit_tolerance``) and allow their velocity, or
+    start-up stops naming the joint."""
 
     init: str | Mapping[str, Any] = "ESD:2,1000"
     joint_ids: tuple[int, ...] = (1, 2, 3, 4, 5)
@@ -71,8 +76,32 @@ class ArmConfig:
     motion_timeout: float = 30.0
     esd_channels: Mapping[int, str] | None = None
     options: DriverOptions = field(default_factory=DriverOptions)
+    joint_map: JointMap | None = None
+    limit_tolerance: float = 0.02
+
+    @classmethod
+    def from_model_limits(cls, lower: Any, upper: Any, velocity: Any, **kwargs: Any
+                          ) -> ArmConfig:
+        """Host limits from the model (the URDF and its .toml: one source of truth for
+        limits), as plain arrays in model coordinates; the acceleration is left to the
+        modules' own limit."""
+        lo, hi, vel = (np.asarray(a, dtype=float).ravel() for a in (lower, upper, velocity))
+        if not (lo.shape == hi.shape == vel.shape) or not np.isfinite(
+                np.concatenate([lo, hi, vel])).all():
+            raise CommandError("model limits must be finite arrays of one length (lower, "
+                               "upper, velocity)")
+        limits = tuple(Limits(float(a), float(b), float(v), 0.0)
+                       for a, b, v in zip(lo, hi, vel, strict=True))
+        return cls(joint_limits=limits, **kwargs)
+
+    @property
+    def map(self) -> JointMap:
+        return self.joint_map or JointMap.identity(len(self.joint_ids))
 
     def __post_init__(self) -> None:
+        if self.joint_map is not None and self.joint_map.n != len(self.joint_ids):
+            raise CommandError(f"{len(self.joint_ids)} joint ids but a joint map of "
+                               f"{self.joint_map.n} joints: give one sign/offset per joint")
         if len(self.joint_limits) != len(self.joint_ids):
             raise CommandError(f"{len(self.joint_ids)} joint ids but {len(self.joint_limits)} "
                                "joint limits: give one Limits per joint")
@@ -115,6 +144,8 @@ class PowerCubeArm:
         self._cyclic: CyclicStep | None = None
         self._gripper: Gripper | None = None
         self._use_0x62 = False
+        self._map = self.config.map
+        self._q_module = np.zeros(len(self.config.joint_ids))
 
     # -- life cycle ------------------------------------------------------------------------
 
@@ -123,7 +154,7 @@ class PowerCubeArm:
         Appendix 1 sequence; protocol reference §10)."""
         c = self.config
         ids = list(c.joint_ids) + ([c.gripper_id] if c.gripper_id is not None else [])
-        host = dict(zip(c.joint_ids, c.joint_limits, strict=True))
+        host: dict[int, Limits] = {}
         if c.gripper_id is not None:
             host[c.gripper_id] = c.gripper_limits
         grippers = {c.gripper_id} if c.gripper_id is not None else set()
@@ -138,6 +169,7 @@ class PowerCubeArm:
         self.driver = drv
         try:
             _refuse_watchdog(drv)
+            self._apply_joint_limits(drv)
             drv.rate_warning(c.rate_hz, len(c.joint_ids))
             self._reset_with_retries()
             if c.gripper_id is not None and drv.home_if_needed(c.gripper_id, c.homing_timeout):
@@ -163,6 +195,28 @@ class PowerCubeArm:
             drv.close()
             self.driver = None
             raise
+
+    def _apply_joint_limits(self, drv: PowerCube) -> None:
+        """Check the modules' limits, converted to model coordinates through the joint map,
+        against the configured (model) limits, then give the driver the configured limits in
+        module coordinates. A mismatch beyond ``limit_tolerance`` stops start-up."""
+        c, jm, tol = self.config, self._map, self.config.limit_tolerance
+        for i, (j, want) in enumerate(zip(c.joint_ids, c.joint_limits, strict=True)):
+            mod = drv.info[j].module_limits
+            lo, hi = jm.range_to_model(i, mod.min_pos, mod.max_pos)
+            if want.min_pos < lo - tol or want.max_pos > hi + tol:
+                raise CommandError(
+                    f"joint {i + 1} (module {j}): the model allows [{want.min_pos:.4f}, "
+                    f"{want.max_pos:.4f}] but the module's own limits, through the joint map "
+                    f"(sign {jm.signs[i]:+d}, offset {jm.offsets[i]:g}), are [{lo:.4f}, "
+                    f"{hi:.4f}]: fix signs/offsets in the [arm] section (run `modelctl arm "
+                    "check-directions`) or the model's limits")
+            if want.max_vel > 0 and mod.max_vel > 0 and want.max_vel > mod.max_vel + tol:
+                raise CommandError(
+                    f"joint {i + 1} (module {j}): the model allows {want.max_vel:g} rad/s but "
+                    f"the module only {mod.max_vel:g}: lower the model's velocity limit")
+            a, b = jm.range_to_module(i, want.min_pos, want.max_pos)
+            drv.set_host_limits(j, Limits(a, b, want.max_vel, want.max_acc))
 
     def _reset_with_retries(self) -> None:
         """RESET every module, retried as the IPA driver does (3×, 1.5 s apart, reference
@@ -219,13 +273,13 @@ class PowerCubeArm:
         ids = self.config.joint_ids
         if self._use_0x62:
             values = drv.get_params([(j, p.Param.ACT_FPOSSTATEDIO) for j in ids])
-            q = np.array([v[0] for v in values])
+            m = np.array([v[0] for v in values])
             flags = tuple(p.ShortState(v[1]) for v in values)
         else:
-            q = np.array(drv.get_params([(j, p.Param.ACT_FPOS) for j in ids]), dtype=float)
+            m = np.array(drv.get_params([(j, p.Param.ACT_FPOS) for j in ids]), dtype=float)
             words = drv.states(ids)
             flags = tuple(p.ShortState(p.state_to_short(int(w))) for w in words)
-        return ArmState(drv.clock.now(), q, flags)
+        return ArmState(drv.clock.now(), self._map.to_model(m, out=m), flags)
 
     def send(self, q: np.ndarray, dt: float) -> ArmState:
         """One cycle: an extended step command per joint (step time ``dt + horizon``) and
@@ -234,10 +288,13 @@ class PowerCubeArm:
         cyc = self._cyclic
         if cyc is None:
             raise PowerCubeError("the arm is not started: call start() first")
-        cyc.send(q, dt)
+        if not isinstance(q, np.ndarray) or q.shape != self._q_module.shape:
+            cyc.send(q, dt)  # refused there with the reason (wrong shape), arm halted
+        self._map.to_module(q, out=self._q_module)
+        cyc.send(self._q_module, dt)
         if self._gripper is not None and self._gripper.cutting:
             self._gripper.poll()
-        return ArmState(cyc.timestamp, cyc.position.copy(),
+        return ArmState(cyc.timestamp, self._map.to_model(cyc.position),
                         tuple(p.ShortState(int(s)) for s in cyc.short_state))
 
     def cut(self) -> None:
@@ -266,9 +323,10 @@ class PowerCubeArm:
         if q.shape != (len(self.config.joint_ids),):
             raise CommandError(f"move_joints needs {len(self.config.joint_ids)} values, got "
                                f"shape {q.shape}")
-        for j, v in zip(self.config.joint_ids, q, strict=True):
+        m = self._map.to_module(q)
+        for j, v in zip(self.config.joint_ids, m, strict=True):
             drv.check_position(j, float(v))
-        for j, v in zip(self.config.joint_ids, q, strict=True):
+        for j, v in zip(self.config.joint_ids, m, strict=True):
             drv.move_pos(j, float(v))
         drv.start_motion_all()
         drv.wait_motion_end(list(self.config.joint_ids), timeout or self.config.motion_timeout)

@@ -51,13 +51,19 @@ def test_ten_second_cyclic_stream(session: SimulatedArmSession) -> None:
     last_cmd = np.zeros(5)
     cycles = 0
     next_t = t0
+    last = t0
+    t_cmd = 0.0
     while True:
         now = time.monotonic()
-        t = now - t0
-        if t >= 10.0:
+        if now - t0 >= 10.0:
             break
-        q = amp * np.sin(2 * np.pi * 0.2 * t)  # ≤ 0.38 rad/s, inside the 0.42/0.44 limits
-        state = arm.send(q, dt)
+        elapsed = max(now - last, 1e-4) if cycles else dt
+        last = now
+        # the trajectory advances by at most 50 ms per cycle, as a loop whose guard holds
+        # the command through a stall would; dt is the real cycle time
+        t_cmd += min(elapsed, 0.05)
+        q = amp * np.sin(2 * np.pi * 0.2 * t_cmd)  # ≤ 0.38 rad/s, inside the 0.42/0.44 limits
+        state = arm.send(q, elapsed)
         assert state.q.shape == (5,) and state.ok
         errors.append(np.abs(state.q - last_cmd).max())
         last_cmd = q
