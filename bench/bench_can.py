@@ -82,7 +82,8 @@ def main() -> None:
         drv = arm.driver
         assert drv is not None
         print(f"cyclic command, 5 joints, virtual bus + simulator ({N_CYCLES} cycles): "
-              f"{_stats(samples)}; mean {ratio(float(np.mean(samples)) * 1e6, ref)}; "
+              f"{_stats(samples)}; median {ratio(float(np.median(samples)) * 1e6, ref)}, "
+              f"mean {ratio(float(np.mean(samples)) * 1e6, ref)}; "
               f"retries {drv.stats.retries}, clamped {drv.stats.clamped}")
         print(f"  -> {1 / np.mean(samples):.0f} cycles/s back to back")
 

@@ -104,7 +104,10 @@ class CyclicStep:
 
     def _motion_count(self) -> int:
         counts = self.driver.motion_counts
-        return sum(counts[j] for j in self.joints)
+        total = 0
+        for j in self.joints:
+            total += counts[j]
+        return total
 
     def _refuse(self, exc: PowerCubeError) -> NoReturn:
         self.driver.transport.fail(exc)
@@ -115,7 +118,7 @@ class CyclicStep:
         drv = self.driver
         tr = drv.transport
         drv.check_motion_allowed()
-        if drv.queued_moves:
+        if drv.has_queued_moves:
             drv.check_start_broadcast((), "the cyclic command")
         if self._epoch != tr.epoch or self._motions != self._motion_count():
             self.prime()  # after a recovery or another motion command: start from here

@@ -464,6 +464,12 @@ class PowerCube:
             self._queued.clear()
 
     @property
+    def has_queued_moves(self) -> bool:
+        """Some module holds a move queued under SYNC_MOTION (cheap: the loop asks it every
+        cycle)."""
+        return bool(self._queued)
+
+    @property
     def queued_moves(self) -> frozenset[int]:
         """Modules holding a move queued under SYNC_MOTION that no start broadcast has
         started yet."""

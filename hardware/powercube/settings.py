@@ -27,10 +27,13 @@ import tempfile
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..jointmap import JointMap
 from .errors import PowerCubeError
+
+if TYPE_CHECKING:
+    from .arm import ArmConfig
 
 SECTION = "arm"
 _KEYS = ("init", "joint_ids", "gripper_id", "rate_hz", "signs", "offsets",
@@ -56,6 +59,15 @@ class ArmSettings:
     @property
     def map(self) -> JointMap:
         return self.joint_map or JointMap.identity(len(self.joint_ids))
+
+    def arm_config(self, lower: Any, upper: Any, velocity: Any, **kwargs: Any) -> ArmConfig:
+        """The :class:`~.arm.ArmConfig` of these settings with the model's limits (plain
+        arrays, model coordinates) as host limits; ``kwargs`` set any other field."""
+        from .arm import ArmConfig
+
+        fields = {"init": self.init, "joint_ids": self.joint_ids, "gripper_id": self.gripper_id,
+                  "rate_hz": self.rate_hz, "joint_map": self.map, **kwargs}
+        return ArmConfig.from_model_limits(lower, upper, velocity, **fields)
 
 
 def toml_beside(urdf: str | Path) -> Path:

@@ -160,7 +160,7 @@ def _answers(args: argparse.Namespace) -> Ask:
 def run(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from hardware.powercube.arm import ArmConfig, PowerCubeArm
+    from hardware.powercube.arm import PowerCubeArm
     from hardware.powercube.settings import read_arm_settings, toml_beside, write_signs
     from hardware.powercube.sim import start_simulated_arm, thesis_arm_specs
     from modelctl.config import load_config
@@ -174,10 +174,7 @@ def run(args: argparse.Namespace) -> int:
     toml = toml_beside(urdf)
     settings = read_arm_settings(toml)
     ask = _answers(args)
-    config = ArmConfig.from_model_limits(
-        model.lower, model.upper, model.velocity_limit, init=settings.init,
-        joint_ids=settings.joint_ids, gripper_id=settings.gripper_id,
-        rate_hz=settings.rate_hz, joint_map=settings.map)
+    config = settings.arm_config(model.lower, model.upper, model.velocity_limit)
     session = None
     sleep: Callable[[float], None] = time.sleep
     if args.sim:

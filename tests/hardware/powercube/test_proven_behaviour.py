@@ -182,3 +182,18 @@ def test_module_with_watchdog_enabled_is_refused_at_start() -> None:
 def test_driver_options_validate_waits() -> None:
     with pytest.raises(CommandError, match="reset_wait"):
         DriverOptions(reset_wait=-1.0)
+
+
+# -- 7. the 0x62 gate ----------------------------------------------------------------------
+
+@pytest.mark.parametrize(("version", "uses_0x62"), [(0x4638, True), (0x3518, False),
+                                                    (0x3200, False), (0x2600, True)])
+def test_arm_reads_through_0x62_only_under_the_ipa_gate(version: int, uses_0x62: bool) -> None:
+    specs = [dataclasses.replace(s, version=version) for s in thesis_arm_specs()]
+    with start_simulated_arm(config=ArmConfig(options=TEST_OPTIONS), specs=specs) as s:
+        n0 = len(s.sim.received)
+        state = s.arm.read()
+        asked = [d[:2] for a, d in list(s.sim.received)[n0:] if a == 0x0C1]
+        assert asked == ([bytes.fromhex("0A 62")] if uses_0x62 else
+                         [bytes.fromhex("0A 3C"), bytes.fromhex("0A 27")])
+        assert state.q.shape == (5,)

@@ -84,3 +84,14 @@ def test_write_signs_never_writes_a_bad_file(tmp_path: Path) -> None:
     with pytest.raises(SettingsError):
         write_signs(path, (1, 1, 1), "2026-12-15")
     assert path.read_text() == "[arm]\njoint_ids = [1, 2]\n"
+
+
+def test_arm_config_from_settings_and_model_limits(tmp_path: Path) -> None:
+    path = tmp_path / "arm.toml"
+    path.write_text("[arm]\ninit = \"SOCKETCAN:can0,500\"\nsigns = [1, -1, 1, 1, 1]\n"
+                    "gripper_id = 7\nrate_hz = 50\n")
+    cfg = read_arm_settings(path).arm_config([-1.0] * 5, [1.0, 2.0, 1.0, 1.0, 1.0],
+                                             [0.4] * 5, horizon=0.02)
+    assert cfg.init == "SOCKETCAN:can0,500" and cfg.gripper_id == 7 and cfg.rate_hz == 50.0
+    assert cfg.map.signs == (1, -1, 1, 1, 1) and cfg.horizon == 0.02
+    assert cfg.joint_limits[1].max_pos == 2.0 and cfg.joint_limits[1].max_vel == 0.4
