@@ -16,7 +16,9 @@ from hardware.powercube.errors import ArmHalted, CommandError, GripperLimitError
 from hardware.powercube.sim import SimulatedArmSession, start_simulated_arm
 
 S = p.State
-CONFIG = ArmConfig(options=DriverOptions(timeout=0.25), rate_hz=100.0)
+#: recovery waits off on the wall clock (their order and length: test_recovery_timing)
+CONFIG = ArmConfig(options=DriverOptions(timeout=0.25, halt_wait=0.0, reset_wait=0.0),
+                   rate_hz=100.0)
 
 
 @pytest.fixture
@@ -30,8 +32,8 @@ def test_start_prepares_the_arm(session: SimulatedArmSession) -> None:
     sim, arm = session.sim, session.arm
     assert sim.snapshot(6).state & S.HOME  # the gripper was homed (thesis Appendix 1)
     assert not sim.snapshot(6).state & S.ERROR
-    for j in (1, 2, 3, 4, 5):
-        assert sim.snapshot(j).act_config & p.Config.SYNC_MOTION
+    for m in (1, 2, 3, 4, 5, 6):  # SYNC_MOTION off unless asked (IPA, KTH; issue 14)
+        assert not sim.snapshot(m).act_config & p.Config.SYNC_MOTION
     state = arm.read()
     assert isinstance(state, ArmState)
     assert state.q.shape == (5,) and state.ok and not state.moving
@@ -49,13 +51,19 @@ def test_ten_second_cyclic_stream(session: SimulatedArmSession) -> None:
     last_cmd = np.zeros(5)
     cycles = 0
     next_t = t0
+    last = t0
+    t_cmd = 0.0
     while True:
         now = time.monotonic()
-        t = now - t0
-        if t >= 10.0:
+        if now - t0 >= 10.0:
             break
-        q = amp * np.sin(2 * np.pi * 0.2 * t)  # ≤ 0.38 rad/s, inside the 0.42/0.44 limits
-        state = arm.send(q, dt)
+        elapsed = max(now - last, 1e-4) if cycles else dt
+        last = now
+        # the trajectory advances by at most 50 ms per cycle, as a loop whose guard holds
+        # the command through a stall would; dt is the real cycle time
+        t_cmd += min(elapsed, 0.05)
+        q = amp * np.sin(2 * np.pi * 0.2 * t_cmd)  # ≤ 0.38 rad/s, inside the 0.42/0.44 limits
+        state = arm.send(q, elapsed)
         assert state.q.shape == (5,) and state.ok
         errors.append(np.abs(state.q - last_cmd).max())
         last_cmd = q
