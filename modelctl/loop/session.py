@@ -27,11 +27,12 @@ import numpy as np
 
 from hardware.masters import open_master
 from hardware.masters.sim_omni import SimOmni
-from hardware.powercube import ArmConfig, DriverOptions, Limits, PowerCubeArm
+from hardware.powercube import DriverOptions, PowerCubeArm
 from hardware.powercube.budget import cycle_budget
+from hardware.powercube.settings import read_arm_settings
 from hardware.powercube.sim import SimulatedArmSession, start_simulated_arm
 from modelctl.clock import RealClock, SimClock
-from modelctl.config import RobotConfig, load_config
+from modelctl.config import RobotConfig, config_path_for, load_config
 from modelctl.errors import ConfigError
 from modelctl.loop.runlog import RunLog
 from modelctl.loop.settings import LoopSettings
@@ -54,9 +55,6 @@ from strategies.registry import create as create_strategy
 SIM_REPLY_TIMEOUT = 1.0
 #: masters whose time the loop may simulate
 SIMULATED_MASTERS = ("sim", "scripted", "replay")
-#: the acceleration limit given to the driver when the URDF has none (rad/s², device-facts
-#: §6.1: the PowerCube modules' ramp acceleration)
-DEFAULT_ACCELERATION = 1.7
 
 
 @dataclass(frozen=True)
@@ -83,6 +81,8 @@ class SessionOptions:
     monitor: bool = True
     #: simulated modules (``hardware.powercube.sim.ModuleSpec``), e.g. with faults
     sim_specs: Any = None
+    #: the model ↔ module map (default: the ``[arm]`` section beside the URDF)
+    joint_map: Any = None
     #: called with the simulator once it runs (tests inject faults this way)
     on_sim: Callable[[Any], None] | None = None
 
@@ -119,15 +119,12 @@ class Session:
         self.close()
 
 
-def host_limits(model: RobotModel) -> tuple[Limits, ...]:
-    """The driver's host limits from the model (one source of truth: the URDF)."""
-    out = []
-    for lo, hi, v in zip(model.lower, model.upper, model.velocity_limit, strict=True):
+def _check_limits(model: RobotModel) -> None:
+    """The driver takes its host limits from the model (one source of truth: the URDF)."""
+    for name, lo, hi in zip(model.joint_names, model.lower, model.upper, strict=True):
         if not (math.isfinite(lo) and math.isfinite(hi)):
-            raise ConfigError(f"{model.urdf.path}: a joint without position limits cannot be "
-                              "driven by the PowerCube driver; give every joint a <limit>")
-        out.append(Limits(float(lo), float(hi), float(v), DEFAULT_ACCELERATION))
-    return tuple(out)
+            raise ConfigError(f"{model.urdf.path}: joint {name} has no position limits; the "
+                              "PowerCube driver needs them: give it a <limit>")
 
 
 def build_session(opts: SessionOptions) -> Session:
@@ -178,9 +175,16 @@ def build_session(opts: SessionOptions) -> Session:
     # the simulated arm answers from a thread of this process: on a loaded machine a reply
     # can wait for the interpreter longer than a real module's 30 ms; a resent step would
     # change the simulation, so the simulated wire is given time (real arms: the default)
-    arm_config = ArmConfig(joint_ids=tuple(range(1, model.nv + 1)), gripper_id=model.nv + 1,
-                           joint_limits=host_limits(model), rate_hz=settings.rate_hz,
-                           options=DriverOptions(timeout=SIM_REPLY_TIMEOUT))
+    arm_settings = read_arm_settings(config_path_for(model.urdf.path))
+    if len(arm_settings.joint_ids) != model.nv:
+        raise ConfigError(f"{arm_settings.path}: [arm] joint_ids has "
+                          f"{len(arm_settings.joint_ids)} module ids but the URDF has "
+                          f"{model.nv} joints; give one module id per joint")
+    joint_map = opts.joint_map or arm_settings.map
+    _check_limits(model)
+    arm_config = arm_settings.arm_config(
+        model.lower, model.upper, model.velocity_limit, rate_hz=settings.rate_hz,
+        joint_map=joint_map, options=DriverOptions(timeout=SIM_REPLY_TIMEOUT))
     _check_rate(settings, model.nv, opts.arm)
 
     closers: list[Callable[[], None]] = []
@@ -206,7 +210,7 @@ def build_session(opts: SessionOptions) -> Session:
                 closers.append(bus.shutdown)
                 monitor = BusMonitor(bus, model, joint_ids=arm_config.joint_ids,
                                      table_height=table_height if table is not None else None,
-                                     obstacles=scene.obstacles)
+                                     obstacles=scene.obstacles, joint_map=joint_map)
         else:
             arm = PowerCubeArm(dataclasses.replace(arm_config, init=opts.arm,
                                                    options=DriverOptions()))
