@@ -88,12 +88,12 @@ def compare(measure: str, a: str, b: str, participants: tuple[str, ...], a_value
     if not ordinal:
         sd = float(np.std(d, ddof=1))
         mean = float(np.mean(d))
-        res = stats.ttest_rel(xa[both], xb[both])
         fields = {"mean_difference": mean, "sd_difference": sd,
-                  "ci": interval(d, level, convention),
-                  "t": float(res.statistic) if sd > 0 else None, "df": n - 1,
-                  "t_test_p": float(res.pvalue) if sd > 0 else None,
-                  "cohen_dz": mean / sd if sd > 0 else None}
+                  "ci": interval(d, level, convention), "df": n - 1}
+        if sd > 0:              # all differences alike: no t statistic, no d_z
+            res = stats.ttest_rel(xa[both], xb[both])
+            fields |= {"t": float(res.statistic), "t_test_p": float(res.pvalue),
+                       "cohen_dz": mean / sd}
     return Paired(measure=measure, a=a, b=b,
                   participants=tuple(p for p, ok in zip(participants, both, strict=True) if ok),
                   differences=tuple(d.tolist()), a_higher=up, b_higher=down,

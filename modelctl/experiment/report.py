@@ -74,7 +74,7 @@ def build(table: StudyTable, level: float = 0.9, convention: str = "two-sided",
             entry["power"] = _power(res)
             paired.append(entry)
     design = _design(table)
-    if design is not None and not design["counterbalanced"]:
+    if design is not None and design["counterbalanced"] is False:
         first = next(iter(design["orders"]))
         notes.append(f"every participant ran the strategies in the order {first}: order and "
                      "strategy are confounded (no order effect can be told apart)")
@@ -99,12 +99,9 @@ def _power(res: Paired) -> dict[str, object]:
                 "min_detectable_difference": min_dz * res.sd_difference,
                 "observed_dz": dz, "power_at_observed_dz": power.paired_t_power(dz, n, ALPHA),
                 "pairs_needed_for_observed_dz": power.pairs_needed(dz, ALPHA, POWER)}
-    k = power.sign_test_min_agreeing(n, ALPHA)
-    ranks = np.arange(1, n + 1)
-    out |= {"sign_test_min_agreeing": k,
+    out |= {"sign_test_min_agreeing": power.sign_test_min_agreeing(n, ALPHA),
             "sign_test_min_share": power.sign_test_min_share(n, ALPHA, POWER),
-            "wilcoxon_smallest_p": float(2.0 / 2.0 ** n) if n else None,
-            "wilcoxon_max_rank_sum": int(ranks.sum())}
+            "wilcoxon_smallest_p": float(2.0 / 2.0 ** n)}
     return out
 
 
@@ -116,8 +113,8 @@ def _design(table: StudyTable) -> dict[str, object] | None:
         key = ",".join(seq)
         counts[key] = counts.get(key, 0) + 1
     complete = [seq for seq in table.orders.values() if len(seq) == len(table.strategies)]
-    return {"orders": counts,
-            "counterbalanced": len({tuple(s) for s in complete}) > 1 or len(complete) < 2}
+    balanced = len(set(complete)) > 1 if len(complete) >= 2 else None   # None: too few
+    return {"orders": counts, "counterbalanced": balanced}
 
 
 def _thesis(table: StudyTable) -> dict[str, object]:
@@ -182,14 +179,15 @@ def render(rep: dict[str, object]) -> str:
             add(f"{name:<20}" + "".join(
                 f"{'-' if desc[s][m] is None else fn(desc[s][m]):>{width}}" for s in strategies))
     for i, s in enumerate(strategies):
+        shown = [m for m in rep["measures"]  # type: ignore[union-attr]
+                 if desc[s][m] is not None and desc[s][m]["ci"] is not None]
+        if not shown:
+            continue
         add("")
         add(f"Confidence intervals of the mean for {s.upper()}"
             + (f" (cf. thesis Table {9.4 + 0.1 * i:.1f})" if i < 2 else ""))
-        for m in rep["measures"]:  # type: ignore[union-attr]
-            d = desc[s][m]
-            if d is None or d["ci"] is None:
-                continue
-            ci = d["ci"]
+        for m in shown:
+            ci = desc[s][m]["ci"]
             add(f"  {level:.1%}  {LABELS[m]:<22} {ci['lower']:.2f} < μ < {ci['upper']:.2f}"
                 f"   (t = {ci['t']:.4f}, df {ci['df']}, two-sided coverage {ci['coverage']:.1%})")
     for p in rep["paired"]:  # type: ignore[union-attr]

@@ -116,3 +116,27 @@ def test_bad_level_and_damaged_file_from_a_shell(study_file, tmp_path):
                              text=True, timeout=120)
         assert res.returncode == 2 and res.stdout == ""
         assert fragment in res.stderr and res.stderr.count("\n") == 1, res.stderr
+
+
+def test_same_order_for_everyone_is_reported_as_confounded(tmp_path, capsys):
+    path = tmp_path / "s.csv"
+    for pid, t in (("A", 50.0), ("B", 61.0), ("C", 55.0)):
+        append_trial(path, Trial(pid, "ppc", 1, t, 3, 0, 0, 0))
+        append_trial(path, Trial(pid, "bpsc", 2, t + 20.0, 3, 0, 0, 0))
+    assert main(["stats", str(path), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["design"] == {"orders": {"ppc,bpsc": 3}, "counterbalanced": False}
+    assert any("order and strategy are confounded" in n for n in rep["notes"])
+    time = next(p for p in rep["paired"] if p["measure"] == "time_s")
+    assert time["differences"] == [-20.0, -20.0, -20.0]
+    assert time["t"] is None and time["cohen_dz"] is None       # no spread: no t, no d_z
+    assert time["wilcoxon"]["w_minus"] == 6.0
+
+
+def test_a_single_trial_is_summarised_without_intervals(tmp_path, capsys):
+    path = tmp_path / "s.csv"
+    append_trial(path, Trial("A", "ppc", 1, 50.0, 3, 0, 0, 0))
+    assert main(["stats", str(path), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["descriptive"]["ppc"]["time_s"]["ci"] is None and rep["paired"] == []
+    assert rep["design"]["counterbalanced"] is None
