@@ -5,6 +5,7 @@ documented in docs/experiment.md) and its text rendering (Tables 9.2-9.5 and bey
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from itertools import combinations
 
 import numpy as np
@@ -204,7 +205,7 @@ def render(rep: dict[str, object]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _render_paired(p: dict, add, level: float) -> None:
+def _render_paired(p: dict, add: Callable[[str], None], level: float) -> None:
     a, b, m = p["a"].upper(), p["b"].upper(), p["measure"]
     w, pw = p["wilcoxon"], p["power"]
     add(f"Paired comparison, {LABELS[m]}: {a} - {b} over {pw['n_pairs']} participants")
@@ -241,7 +242,7 @@ def _render_paired(p: dict, add, level: float) -> None:
             f"cannot go below p = {pw['wilcoxon_smallest_p']:.4f}")
 
 
-def _render_thesis(th: dict, add) -> None:
+def _render_thesis(th: dict, add: Callable[[str], None]) -> None:
     add(f"Thesis check: Tables 9.2-9.5 recomputed from Table 9.1 (stated level "
         f"{th['level']:.1%}): {th['mismatches']} of {len(th['tables'])} printed numbers "
         "disagree")

@@ -23,6 +23,7 @@ import csv
 import fcntl
 import io
 import math
+import numbers
 import os
 import re
 from collections.abc import Iterator, Sequence
@@ -72,10 +73,16 @@ class Trial:
             if not isinstance(value, str) or not _NAME.match(value):
                 raise StudyError(f"{name} {value!r} must be letters, digits, '_', '.' or '-' "
                                  "(starting with a letter or digit)")
+        for name in ("order", *COUNT_FIELDS, "score", "seed"):     # numpy ints become int
+            value = getattr(self, name)
+            if _is_int(value):
+                object.__setattr__(self, name, int(value))
+        if isinstance(self.time_s, numbers.Real) and not isinstance(self.time_s, bool):
+            object.__setattr__(self, "time_s", float(self.time_s))
         if not _is_int(self.order) or self.order < 1:
             raise StudyError(f"order {self.order!r} must be a whole number >= 1")
-        if (isinstance(self.time_s, bool) or not isinstance(self.time_s, int | float)
-                or not math.isfinite(self.time_s) or self.time_s <= 0):
+        if (not isinstance(self.time_s, float) or not math.isfinite(self.time_s)
+                or self.time_s <= 0):
             raise StudyError(f"time_s {self.time_s!r} must be a finite number of seconds > 0")
         for name in COUNT_FIELDS:
             value = getattr(self, name)
@@ -264,4 +271,4 @@ def _float(text: str, name: str) -> float:
 
 
 def _is_int(value: object) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)

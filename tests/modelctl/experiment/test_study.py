@@ -180,3 +180,15 @@ def test_the_file_keeps_its_permissions(tmp_path):
     set_score(path, "P1", "ppc", 5)
     assert path.stat().st_mode & 0o777 == 0o640
     assert study.load_study(path)[0].score == 5
+
+
+def test_numpy_numbers_are_accepted_and_stored_as_python_numbers(tmp_path):
+    import numpy as np
+
+    t = Trial("P1", "ppc", np.int64(1), np.float64(83.5), np.int32(3), np.int64(0), 0, 2,
+              score=np.int64(4))
+    assert type(t.order) is int and type(t.wires_cut) is int and type(t.score) is int
+    assert type(t.time_s) is float
+    path = tmp_path / "s.csv"
+    append_trial(path, t)
+    assert load_study(path) == [t] == [_trial(score=4)]
