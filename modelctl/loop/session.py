@@ -227,12 +227,16 @@ def build_session(opts: SessionOptions) -> Session:
         tip = (config.model.cutter_frame or config.model.tool_frame)
         contact = ContactCheck(model, scene.stations) if scene.stations else None
         observers = [operator.observe] if operator is not None else []
-        scale = config.safety.limits.velocity_scale if config.safety is not None else 1.0
+        limits = config.safety.limits if config.safety is not None else None
+        scale = limits.velocity_scale if limits is not None else 1.0
+        margin = limits.margin if limits is not None else 0.0
         parts = LoopParts(model=model, guard=guard, strategy=strategy, smoother=smoother,
                           master=master, arm=arm, clock=clock, settings=settings, task=task,
                           contact=contact, monitor=monitor, tip_frame=tip, log=log,
                           observers=observers,
-                          rate_limit=np.asarray(model.velocity_limit) * scale * 0.98)
+                          rate_limit=np.asarray(model.velocity_limit) * scale * 0.98,
+                          lower=np.asarray(model.lower) + margin * 1.01,
+                          upper=np.asarray(model.upper) - margin * 1.01)
         loop = TeleopLoop(parts)
     except BaseException:
         for c in reversed(closers):

@@ -78,6 +78,10 @@ class LoopParts:
     #: joint speeds the command may ask for (rad/s or m/s; None: the model's velocity
     #: limits × 0.98): the smoothed command is rate-limited toward, never beyond, them
     rate_limit: np.ndarray | None = None
+    #: the joint range commands are kept in (default: the model's limits); give the guard's
+    #: (the URDF's less its margin) so that a command at a limit is followed, not refused
+    lower: np.ndarray | None = None
+    upper: np.ndarray | None = None
 
 
 class TeleopLoop:
@@ -101,8 +105,10 @@ class TeleopLoop:
         self._vmax = np.where(np.isfinite(vmax) & (vmax > 0), vmax, np.inf)
         self._dmax = np.zeros(nv)
         self.tip = np.zeros(3)
+        self._lower = np.array(m.lower if parts.lower is None else parts.lower, dtype=float)
+        self._upper = np.array(m.upper if parts.upper is None else parts.upper, dtype=float)
         self.slave = SlaveState(0.0, self.q_meas, self.q_sent, math.inf,
-                                np.array(m.lower), np.array(m.upper))
+                                self._lower.copy(), self._upper.copy())
         names = parts.guard.verdict.rule_names
         self._obstacles = np.array([k for k, n in enumerate(names)
                                     if n in _OBSTACLE_RULES or n.startswith("station:")],
@@ -256,12 +262,14 @@ class TeleopLoop:
                     cmd *= max(w, 0.0)
                     cmd += self.q_start
             # rate limit: toward the smoothed command at most at the joints' speed limits,
-            # so a command that outruns the arm is followed, not refused cycle after cycle
+            # and inside the joint range, so that a command that outruns the arm or runs
+            # into a limit is followed, not refused cycle after cycle (the guard judges it)
             step, dmax = self._step, self._dmax
             np.multiply(self._vmax, dt, out=dmax)
             np.subtract(cmd, self.q_sent, out=step)
             np.clip(step, -dmax, dmax, out=step)
             np.add(self.q_sent, step, out=cmd)
+            np.clip(cmd, self._lower, self._upper, out=cmd)
             q_send, verdict = p.guard.filter(self.q_sent, cmd, dt)
             self.status = verdict.status.value
         else:

@@ -30,6 +30,8 @@ class ResponseModel:
         self.bound = bound
         self.updates = 0
         self._Pphi = np.zeros(6)
+        #: which columns of Θ may be non-zero (the familiarisation decides)
+        self.structure = np.ones(6, dtype=bool)
 
     @property
     def M(self) -> np.ndarray:  # noqa: N802  (the symbols of the model)
@@ -60,6 +62,7 @@ class ResponseModel:
         if trace > 6 * self.p0:
             P *= 6 * self.p0 / trace
         np.clip(self.theta, -self.bound, self.bound, out=self.theta)
+        self.theta[:, ~self.structure] = 0.0
         self.updates += 1
 
     def stylus_velocity(self, v_wanted: np.ndarray, d: np.ndarray, horizon: float,

@@ -82,7 +82,7 @@ class ScriptedOperator:
         self.buttons = 0
         self.model = ResponseModel()
         self._tremor = np.zeros(_ARM)
-        self._seen = TimedRing(1024, 3)
+        self._seen = TimedRing(8192, 3)
         # per cycle: s (3), s - s_engage (3), deadman held (1)
         self._hist = TimedRing(1024, 7)
         self._rec = np.zeros(7)
@@ -101,6 +101,12 @@ class ScriptedOperator:
         self._clutch_goal = (self.lower + self.upper) / 2
         self._probe: list[tuple[np.ndarray, float]] = []
         self._reached_at: float | None = None
+        self._probe_left: float | None = None
+        self._probe_origin = self.s.copy()
+        self._marks: list[tuple[int, float, float, float, float, float]] = []
+        #: which stylus axes drive the cutter's speed rather than its position
+        self.rate_axes = np.zeros(_ARM, dtype=bool)
+        self._boost = np.zeros(_ARM)
         self._resume = "start"
         self.log: list[tuple[float, str]] = []
 
@@ -176,8 +182,8 @@ class ScriptedOperator:
                 goal = origin.copy()
                 goal[i] += sign * self.skill.probe
                 np.clip(goal, self.lower, self.upper, out=goal)
-                plan.append((goal, self.skill.probe_hold))
-                plan.append((origin.copy(), 0.5))
+                plan.append((goal, self.skill.probe_hold, i, sign))
+                plan.append((origin.copy(), 0.5, -1, 0.0))
         return plan
 
     def _learn(self, t: float) -> None:
@@ -218,7 +224,10 @@ class ScriptedOperator:
         if speed > k.max_cutter_speed:
             v *= k.max_cutter_speed / speed
         d = self.s - self.s_engage
-        sdot = self.model.stylus_velocity(v, d, _HORIZON, damping=0.02)
+        if self.rate_axes.any():
+            sdot = self._mixed(v, d, dt)
+        else:
+            sdot = self.model.stylus_velocity(v, d, _HORIZON, damping=0.02)
         np.clip(sdot, -k.max_joint_speed, k.max_joint_speed, out=sdot)
         nxt = self.s + sdot * dt
         margin = 0.04
@@ -233,6 +242,26 @@ class ScriptedOperator:
             return dist
         self.s = nxt
         return dist
+
+    def _mixed(self, v: np.ndarray, d: np.ndarray, dt: float) -> np.ndarray:
+        """Position axes move the stylus at the velocity that gives ``v``; speed axes hold
+        the stylus out by the displacement that gives it, like a joystick, pushing further
+        while the cutter does not answer (a dead zone) and back to the centre as the error
+        closes."""
+        rate = self.rate_axes
+        A = np.where(rate[None, :], self.model.R, self.model.M)
+        AtA = A.T @ A
+        scale = max(float(np.trace(AtA)) / 3.0, 1e-9)
+        x = np.linalg.solve(AtA + np.eye(_ARM) * 0.02 * scale, A.T @ v)
+        sdot = np.where(rate, 0.0, x)
+        # joystick axes: displacement x (+ a boost that grows while the demand persists)
+        same = np.sign(x) == np.sign(self._boost)
+        self._boost = np.where(rate & same, self._boost, 0.0)
+        self._boost += np.where(rate, 0.4 * x * dt, 0.0)
+        span = 0.45 * (self.upper - self.lower)
+        want = np.clip(x + self._boost, -span, span)
+        sdot = np.where(rate, (want - d) / 0.25, sdot)
+        return sdot
 
     def _towards(self, goal: np.ndarray, dt: float) -> bool:
         """Move the stylus joints straight toward ``goal`` at the top joint speed."""
@@ -287,6 +316,7 @@ class ScriptedOperator:
             if self._towards(self._clutch_goal, dt) and since >= 0.5:
                 self._press(DEADMAN)
                 if since >= 1.0:
+                    self._probe_origin = self.s.copy()
                     self._probe = self._probe_plan()
                     self._go("probe", t)
         elif self.phase == "probe":
@@ -316,16 +346,58 @@ class ScriptedOperator:
     def _run_probe(self, t: float, dt: float, since: float) -> None:
         """Follow the probe plan: to each waypoint at the top joint speed, then hold."""
         if not self._probe:
+            self._understand_probes()
             self._station = 0
             self._go("next", t)
             return
-        goal, hold = self._probe[0]
+        goal, hold, axis, sign = self._probe[0]
         if self._reached_at is None:
+            if self._probe_left is None:
+                self._probe_left = t
             if self._towards(goal, dt):
                 self._reached_at = t
         elif t - self._reached_at >= hold:
+            if axis >= 0:
+                self._marks.append((axis, sign, abs(goal[axis] - self._probe_origin[axis]),
+                                    self._probe_left, self._reached_at, t))
             self._probe.pop(0)
             self._reached_at = None
+            self._probe_left = None
+
+    def _understand_probes(self) -> None:
+        """What the familiarisation showed, axis by axis: does the cutter move to a new
+        place and stay (position control), or keep moving while the stylus is held out
+        (speed control)? The position part keeps what the learning made of the probes;
+        a speed axis gets the drift the probes showed."""
+        M = self.model.M.copy()
+        R = np.zeros((3, _ARM))
+        rate = np.zeros(_ARM, dtype=bool)
+        for axis in range(_ARM):
+            marks = [m for m in self._marks if m[0] == axis]
+            pos, drift, n = np.zeros(3), np.zeros(3), 0
+            for _, sign, step, left, reached, end in marks:
+                # the position answer has settled (the smoothing) by 60 % of the hold; a
+                # speed answer keeps going at the same pace to its end
+                mid = reached + 0.6 * (end - reached)
+                p0, pm, pe = (self._seen_at(x) for x in (left, mid, end))
+                if p0 is None or pm is None or pe is None or step <= 0:
+                    continue
+                pos += sign * (pm - p0) / step
+                drift += sign * (pe - pm) / (end - mid) / step
+                n += 1
+            if n == 0:
+                continue
+            pos /= n
+            drift /= n
+            # moving on by more than a third of its step per second: speed control
+            if float(np.linalg.norm(drift)) > float(np.linalg.norm(pos)) / 3.0:
+                rate[axis] = True
+                R[:, axis] = drift
+                M[:, axis] = 0.0
+        self.rate_axes = rate
+        if rate.any():
+            self.model.seed(M, R)
+            self.model.structure = np.concatenate([~rate, rate])
 
     def _run_move(self, t: float, dt: float) -> None:
         """Transit above the station, approach along its normal, align on the red wire;

@@ -42,7 +42,7 @@ class OperatorSkill:
     #: stylus step of the familiarisation probes, rad (per armature joint)
     probe: float = 0.2
     #: how long each probe is held, s
-    probe_hold: float = 1.5
+    probe_hold: float = 2.5
     #: distance of the approach point from the wire along the station normal, m
     standoff: float = 0.06
 
