@@ -4,8 +4,9 @@ All on the shipped arm (``urdf/schunk_5dof.urdf`` and its ``.toml``). Single-cal
 are medians of blocks of calls (per-call time = block / calls); the guard in a stream is
 timed per cycle over a scripted push of the cutter down and forward into the table,
 where (with the QP) most cycles need a projection. Run: ``python -m bench safety``.
-Targets (issue 3): guard without QP <= 20 us, with QP <= 60 us (median), batch sphere
-checks >= 1e6 configurations/s.
+Targets (issue 10): guard without QP <= 10 us (median), a projected cycle <= 40 us, batch
+sphere check >= 2e6 configurations/s in float64. Every time is printed beside its ratio to
+a Pinocchio FK + frame Jacobian call timed in the same run (:mod:`bench.reference`).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from bench.reference import ratio, reference_us
 from modelctl.config import load_config
 from modelctl.kinematics import schunk
 from modelctl.kinematics.chain import Chain
@@ -38,10 +40,12 @@ def _per_call_us(fn: Callable[[], object], calls: int = 2000, blocks: int = 15) 
     return float(np.median(samples))
 
 
-def _stream(guard: SafetyGuard, cycles: int = 400) -> tuple[np.ndarray, dict[str, int]]:
-    """Per-cycle guard time (us) pushing the tool down and forward into the table."""
+def _stream(guard: SafetyGuard, cycles: int = 400
+            ) -> tuple[np.ndarray, dict[str, int], np.ndarray]:
+    """Per-cycle guard time (us) pushing the tool down and forward into the table, its
+    statuses, and the times of the projected cycles alone."""
     q = schunk.ik([0.40, 0.0, 0.10], 1.2)
-    times, statuses = [], {}
+    times, statuses, projected = [], {}, []
     for _ in range(cycles):
         target = schunk.position(q) + np.array([0.0015, 0.0, -0.0015])
         try:
@@ -53,11 +57,15 @@ def _stream(guard: SafetyGuard, cycles: int = 400) -> tuple[np.ndarray, dict[str
         out, verdict = guard.filter(q, cmd, DT)
         times.append((time.perf_counter_ns() - t0) / 1e3)
         statuses[verdict.status.value] = statuses.get(verdict.status.value, 0) + 1
+        if verdict.status.value == "projected" and len(times) > 10:
+            projected.append(times[-1])
         q = out.copy()
-    return np.array(times[10:]), statuses
+    return np.array(times[10:]), statuses, np.array(projected)
 
 
 def main() -> None:
+    ref = reference_us()
+    print(f"reference: Pinocchio FK + frame Jacobian {ref:.2f} us")
     urdf = shipped_urdf(ARM_URDF)
     model = RobotModel.from_urdf(urdf)
     config = load_config(urdf, required=True)
@@ -81,12 +89,14 @@ def main() -> None:
     ]
     print("\nsingle configuration, median us per call")
     for name, fn in rows:
-        print(f"  {name:<46} {_per_call_us(fn):8.2f}")
+        t = _per_call_us(fn)
+        print(f"  {name:<46} {t:8.2f}  ({ratio(t, ref)})")
 
     chain = Chain.from_model(model)
     Q = model.sample(np.random.default_rng(0), N_BATCH)
     print(f"\nbatch sphere check from configurations, N = {N_BATCH:,} (median of 5)")
-    ref, _ = spheres.batch_min(chain, Q)
+    numpy_ref, _ = spheres._batch_min_numpy(chain, Q, np.float64, False)
+    spheres.batch_min(chain, Q[:100])        # compile before timing
     for dtype in (np.float64, np.float32):
         for pairs in (True, False):
             times = []
@@ -96,8 +106,10 @@ def main() -> None:
                 times.append(time.perf_counter() - t0)
             t = float(np.median(times))
             what = "margin + pair" if pairs else "margin only"
+            per = t / N_BATCH * 1e6
             print(f"  {dtype.__name__:<8} {what:<14} {t:.3f} s  {N_BATCH / t:.3g} configurations/s"
-                  f"  (max |error| vs float64 {np.abs(best - ref).max():.1e} m)")
+                  f"  ({per * 1e3:.0f} ns each, {ratio(per, ref)}; max |error| vs the "
+                  f"float64 numpy path {np.abs(best - numpy_ref).max():.1e} m)")
     times = []
     for _ in range(5):
         t0 = time.perf_counter()
@@ -106,15 +118,19 @@ def main() -> None:
     print(f"  for scale: Chain.forward (N, nj, 3, 3) layout alone {np.median(times):.3f} s")
 
     print("\nguard in a stream, pushing the cutter into the table (us per cycle)")
-    base, st = _stream(guard)
-    print(f"  {'no QP':<8} median {np.median(base):7.1f}  p90 {np.percentile(base, 90):7.1f}"
-          f"  {st}")
-    for solver in ("osqp", "daqp", "proxqp"):
+    base, st, _ = _stream(guard)
+    med = float(np.median(base))
+    print(f"  {'no QP':<8} median {med:7.1f} ({ratio(med, ref)})  p90 "
+          f"{np.percentile(base, 90):7.1f}  {st}")
+    for solver in ("daqp", "proxqp", "osqp"):
         g = SafetyGuard.from_config(model, config, qp=True, solver=solver)
-        t, st = _stream(g)
+        _stream(g, 40)                        # warm up
+        t, st, proj_t = _stream(g)
         projected = st.get("projected", 0)
-        print(f"  {solver:<8} median {np.median(t):7.1f}  p90 {np.percentile(t, 90):7.1f}  "
-              f"{st}  ({projected} of {sum(st.values())} cycles projected)")
+        med, pmed = float(np.median(t)), float(np.median(proj_t))
+        print(f"  {solver:<8} median {med:7.1f} ({ratio(med, ref)})  p90 "
+              f"{np.percentile(t, 90):7.1f}  projected cycles: median {pmed:7.1f} "
+              f"({ratio(pmed, ref)})  {st}  ({projected} of {sum(st.values())} projected)")
 
     print("\nQP solve alone (5 variables, the guard's rows), median us")
     g = SafetyGuard.from_config(model, config, qp=True)
@@ -125,7 +141,7 @@ def main() -> None:
     assert proj is not None
     proj.step(prev, cmd)
     args = (proj.w, proj.c, proj.G, proj.h, proj.lb, proj.ub)
-    for solver in ("osqp", "daqp", "proxqp"):
+    for solver in ("daqp", "proxqp", "osqp"):
         s = make_solver(solver, model.nv, proj.m, 1e-7)
         warm = _per_call_us(lambda s=s: s.solve(*args), calls=300, blocks=9)
 
@@ -133,4 +149,5 @@ def main() -> None:
             make_solver(solver, model.nv, proj.m, 1e-7).solve(*args)
 
         setup = _per_call_us(fresh, calls=100, blocks=9)
-        print(f"  {solver:<8} set up once, solve: {warm:7.1f}   set up + solve: {setup:7.1f}")
+        print(f"  {solver:<8} set up once, solve: {warm:7.1f} ({ratio(warm, ref)})   "
+              f"set up + solve: {setup:7.1f}")

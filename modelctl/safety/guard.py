@@ -40,7 +40,6 @@ from modelctl.safety.spheres import SphereModel
 from modelctl.safety.state import SafetyState
 from modelctl.safety.verdict import Status, Verdict
 
-
 #: how many times a projected step that fails the exact check is halved and checked again
 BACKTRACK = 5
 

@@ -225,10 +225,13 @@ def step_margin(q, q_prev, step):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True)
 def all_finite(x):  # pragma: no cover - compiled
+    """No NaN and no infinity in x (1-D)."""
+    ok = True
     for k in range(x.shape[0]):
         if not math.isfinite(x[k]):
-            return False
-    return True
+            ok = False
+            break
+    return ok
 
 
 def batch_min(Q: np.ndarray, chain: np.ndarray, points: np.ndarray, pairs: np.ndarray,

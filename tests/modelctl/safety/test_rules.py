@@ -103,3 +103,50 @@ def test_a_user_rule_composes_without_touching_the_others(arm, arm_config, qp):
     y = _swing(walled, cutter)
     assert 0.19 < y <= 0.2 + 1e-9                      # it reached the wall and stopped there
     assert walled.verdict.rule_names[-1] == "wall"
+
+
+def test_extra_rules_from_config_take_part_in_the_qp(arm, arm_config):
+    """``from_config(extra_rules=...)`` appends a rule after the built-ins; with the QP on,
+    its rows enter the projection and the base swing slides along the wall instead of
+    stopping dead at it."""
+    plain = SafetyGuard.from_config(arm, arm_config, qp=True)
+    cutter = plain.state.table_points.shape[0] - 1
+    wall = Wall(0.2, cutter)
+    g = SafetyGuard.from_config(arm, arm_config, qp=True, extra_rules=[wall])
+    assert g.rules[-1] is wall
+    assert [r.name for r in g.rules[:-1]] == [r.name for r in plain.rules]
+    assert g.projection.m == plain.projection.m + 1
+    q = np.array([0.0, -0.9, 1.2, 0.3, 0.0])
+    statuses = set()
+    for _ in range(150):
+        out, v = g.filter(q, q + np.array([0.004, 0.0, 0.0, 0.0, 0.0]), DT)
+        statuses.add(v.status)
+        assert v.ok or np.array_equal(out, q)
+        q = out.copy()
+    assert Status.PROJECTED in statuses
+    assert g.projection._G_rows[-1][0] is wall
+    y = float(g.state.evaluate(q, q, DT).table_points[cutter, 1])
+    assert 0.19 < y <= 0.2 + 1e-9
+
+
+def test_state_matches_pinocchio(arm, guard):
+    """The compiled kinematics (points, Jacobians) against Pinocchio's frames."""
+    import pinocchio as pin
+
+    data = arm.pin.createData()
+    rng = np.random.default_rng(3)
+    s = guard.state
+    frames = [arm.frame_id(n) for n in ("tcp",)]
+    for _ in range(20):
+        q = rng.uniform(arm.lower, arm.upper)
+        s.evaluate(q, q, DT)
+        s.ensure_jacobians()
+        pin.forwardKinematics(arm.pin, data, q)
+        pin.computeJointJacobians(arm.pin, data, q)
+        pin.updateFramePlacements(arm.pin, data)
+        for k, (j, local) in enumerate(zip(s.point_joints, s.point_local, strict=True)):
+            np.testing.assert_allclose(s.points[k], data.oMi[int(j)].act(local), atol=1e-12)
+        tcp = data.oMf[frames[0]].translation
+        np.testing.assert_allclose(s.table_points[0], tcp, atol=1e-12)
+        J = pin.getFrameJacobian(arm.pin, data, frames[0], pin.LOCAL_WORLD_ALIGNED)[:3]
+        np.testing.assert_allclose(s.table_jacobians[0], J, atol=1e-12)
