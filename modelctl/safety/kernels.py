@@ -235,62 +235,92 @@ def all_finite(x):  # pragma: no cover - compiled
 
 
 def batch_min(Q: np.ndarray, chain: np.ndarray, points: np.ndarray, pairs: np.ndarray,
-              best: np.ndarray, which: np.ndarray, chunk: int = 4096) -> None:
+              best: np.ndarray, which: np.ndarray, block: int = 64) -> None:
     """Smallest pair margin ``best`` (N,) and its pair ``which`` (N,) of configurations Q.
 
-    The sines and cosines of a chunk of configurations are numpy's (vectorised); the rest
-    is one compiled pass per configuration (:func:`_batch_chunk`).
+    The sines and cosines are numpy's (vectorised); the rest is compiled and works on
+    blocks of ``block`` configurations in component-major layout (:func:`_batch_blocks`),
+    so that every inner loop runs over contiguous configurations and vectorises.
     """
     joints = points[:, 3].astype(np.int64)
     local = np.ascontiguousarray(points[:, :3])
-    # pairs that are often the closest go first, so the squared-distance test skips more
-    # square roots: order them by how often each was the closest in the first chunk
-    order = np.arange(len(pairs))
-    for start in range(0, Q.shape[0], chunk):
-        q = Q[start: start + chunk]
-        table = pairs[order]
-        w = which[start: start + chunk]
-        _batch_chunk(q, np.cos(q), np.sin(q), chain, joints, local,
-                     table[:, 0].astype(np.int64), table[:, 1].astype(np.int64),
-                     np.ascontiguousarray(table[:, 2]), best[start: start + chunk], w)
-        w[:] = order[w]
-        if start == 0 and len(pairs):
-            order = np.argsort(-np.bincount(w, minlength=len(pairs)), kind="stable")
+    pi, pk = pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
+    limit = np.ascontiguousarray(pairs[:, 2])
+    _batch_blocks(Q, np.cos(Q), np.sin(Q), chain, joints, local, pi, pk, limit, best, which,
+                  block)
 
 
 @njit(cache=True, nogil=True)
-def _batch_chunk(Q, C, S, chain, joints, local, pi, pk, limit, best, which
+def _batch_blocks(Q, C, S, chain, joints, local, pi, pk, limit, best, which, block
+                  ):  # pragma: no cover - compiled
+    nj, k_points = chain.shape[0], joints.shape[0]
+    H = np.zeros((nj, 12, block))                 # placements: H[j, a, n]
+    world = np.empty((k_points, 3, block))         # points: world[k, r, n]
+    T = np.empty((12, block))
+    for n in range(block):
+        H[0, 0, n] = H[0, 4, n] = H[0, 8, n] = 1.0
+    for start in range(0, Q.shape[0], block):
+        stop = min(Q.shape[0], start + block)
+        _batch_block(Q[start:stop], C[start:stop], S[start:stop], chain, joints, local,
+                     pi, pk, limit, best[start:stop], which[start:stop], H, world, T)
+
+
+@njit(cache=True, nogil=True)
+def _batch_block(Q, C, S, chain, joints, local, pi, pk, limit, best, which, H, world, T
                  ):  # pragma: no cover - compiled
-    nj, k_points, n_pairs = chain.shape[0], joints.shape[0], pi.shape[0]
-    H = np.empty((nj, 12))
-    world = np.empty((k_points, 3))
-    _origin(H)
-    for n in range(Q.shape[0]):
-        for j in range(1, nj):
-            v = int(chain[j, 16])
-            _place(H, chain, j, C[n, v], S[n, v], Q[n, v])
-        for k in range(k_points):
-            j = joints[k]
-            lx, ly, lz = local[k, 0], local[k, 1], local[k, 2]
-            world[k, 0] = H[j, 0] * lx + H[j, 1] * ly + H[j, 2] * lz + H[j, 9]
-            world[k, 1] = H[j, 3] * lx + H[j, 4] * ly + H[j, 5] * lz + H[j, 10]
-            world[k, 2] = H[j, 6] * lx + H[j, 7] * ly + H[j, 8] * lz + H[j, 11]
-        # compare squared distances against (limit + best)^2; one square root per improvement
-        b, w = np.inf, -1
-        for p in range(n_pairs):
-            i, k = pi[p], pk[p]
-            dx = world[i, 0] - world[k, 0]
-            dy = world[i, 1] - world[k, 1]
-            dz = world[i, 2] - world[k, 2]
-            d2 = dx * dx + dy * dy + dz * dz
-            reach = limit[p] + b
-            if w >= 0 and (reach < 0.0 or d2 >= reach * reach):
-                continue                   # this pair's margin cannot be below b
-            m = math.sqrt(d2) - limit[p]
-            if m < b or w < 0:
-                b, w = m, p
-        best[n] = b
-        which[n] = w
+    """One block: the same steps as :func:`forward` and :func:`evaluate`, per configuration."""
+    size = Q.shape[0]
+    for j in range(1, chain.shape[0]):
+        par, v = int(chain[j, 15]), int(chain[j, 16])
+        for r in range(3):
+            for col in range(3):
+                c0, c1, c2 = chain[j, col], chain[j, 3 + col], chain[j, 6 + col]
+                for n in range(size):
+                    T[3 * r + col, n] = H[par, 3 * r, n] * c0 + H[par, 3 * r + 1, n] * c1 \
+                        + H[par, 3 * r + 2, n] * c2
+            t0, t1, t2 = chain[j, 9], chain[j, 10], chain[j, 11]
+            for n in range(size):
+                H[j, 9 + r, n] = H[par, 9 + r, n] + H[par, 3 * r, n] * t0 \
+                    + H[par, 3 * r + 1, n] * t1 + H[par, 3 * r + 2, n] * t2
+        x, y, z = chain[j, 12], chain[j, 13], chain[j, 14]
+        if chain[j, 17] > 0.5:                      # prismatic
+            for r in range(3):
+                for n in range(size):
+                    a0, a1, a2 = T[3 * r, n], T[3 * r + 1, n], T[3 * r + 2, n]
+                    H[j, 3 * r, n], H[j, 3 * r + 1, n], H[j, 3 * r + 2, n] = a0, a1, a2
+                    H[j, 9 + r, n] += Q[n, v] * (a0 * x + a1 * y + a2 * z)
+            continue
+        for n in range(size):                       # revolute (Rodrigues, as _place)
+            c, s = C[n, v], S[n, v]
+            w = 1.0 - c
+            m00, m01, m02 = c + w * x * x, w * x * y - s * z, w * x * z + s * y
+            m10, m11, m12 = w * x * y + s * z, c + w * y * y, w * y * z - s * x
+            m20, m21, m22 = w * x * z - s * y, w * y * z + s * x, c + w * z * z
+            for r in range(3):
+                a0, a1, a2 = T[3 * r, n], T[3 * r + 1, n], T[3 * r + 2, n]
+                H[j, 3 * r, n] = a0 * m00 + a1 * m10 + a2 * m20
+                H[j, 3 * r + 1, n] = a0 * m01 + a1 * m11 + a2 * m21
+                H[j, 3 * r + 2, n] = a0 * m02 + a1 * m12 + a2 * m22
+    for k in range(joints.shape[0]):
+        j = joints[k]
+        lx, ly, lz = local[k, 0], local[k, 1], local[k, 2]
+        for r in range(3):
+            for n in range(size):
+                world[k, r, n] = H[j, 3 * r, n] * lx + H[j, 3 * r + 1, n] * ly \
+                    + H[j, 3 * r + 2, n] * lz + H[j, 9 + r, n]
+    for n in range(size):
+        best[n] = np.inf
+        which[n] = -1
+    for p in range(pi.shape[0]):
+        i, k, lim = pi[p], pk[p], limit[p]
+        for n in range(size):
+            dx = world[i, 0, n] - world[k, 0, n]
+            dy = world[i, 1, n] - world[k, 1, n]
+            dz = world[i, 2, n] - world[k, 2, n]
+            m = math.sqrt(dx * dx + dy * dy + dz * dz) - lim
+            better = m < best[n]
+            which[n] = p if better else which[n]
+            best[n] = m if better else best[n]
 
 
 @njit(cache=True, nogil=True)

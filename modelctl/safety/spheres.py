@@ -178,11 +178,10 @@ class SphereModel:
                   pairs: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """Smallest pair margin (N,) and the pair giving it (N,) of configurations q (N, nv).
 
-        In float64 (the default) one compiled pass per configuration
-        (:func:`.kernels.batch_min`): the chain's forward kinematics, the sphere centres,
-        and every pair compared by squared distance against the best margin so far (a
-        square root only where a pair might be the closest). ``pairs`` then costs
-        nothing; with ``pairs=False`` the pair is None. ``dtype=np.float32`` does the
+        In float64 (the default) compiled (:func:`.kernels.batch_min`): the chain's forward
+        kinematics, the sphere centres and every pair margin for blocks of configurations
+        in component-major layout, so that the loops over configurations vectorise;
+        ``pairs`` then costs nothing (with ``pairs=False`` the pair is None). ``dtype=np.float32`` does the
         sphere part in single precision with numpy in chunks that stay in cache
         (about 1e-7 m of error; the kinematics stay in double precision).
         """
