@@ -122,7 +122,7 @@ def main() -> None:
     med = float(np.median(base))
     print(f"  {'no QP':<8} median {med:7.1f} ({ratio(med, ref)})  p90 "
           f"{np.percentile(base, 90):7.1f}  {st}")
-    for solver in ("daqp", "proxqp", "osqp"):
+    for solver in ("active_set", "daqp", "proxqp", "osqp"):
         g = SafetyGuard.from_config(model, config, qp=True, solver=solver)
         _stream(g, 40)                        # warm up
         t, st, proj_t = _stream(g)
@@ -141,7 +141,7 @@ def main() -> None:
     assert proj is not None
     proj.step(prev, cmd)
     args = (proj.w, proj.c, proj.G, proj.h, proj.lb, proj.ub)
-    for solver in ("daqp", "proxqp", "osqp"):
+    for solver in ("active_set", "daqp", "proxqp", "osqp"):
         s = make_solver(solver, model.nv, proj.m, 1e-7)
         warm = _per_call_us(lambda s=s: s.solve(*args), calls=300, blocks=9)
 

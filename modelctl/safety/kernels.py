@@ -380,3 +380,190 @@ def clip_into(q_cmd, base, lb, ub, out):  # pragma: no cover - compiled
             d, clipped = ub[k], True
         out[k] = base[k] + d
     return clipped
+
+
+@njit(cache=True, nogil=True)
+def limit_bounds(q, lower, upper, tighten, lb, ub):  # pragma: no cover - compiled
+    """Intersect lb <= dq <= ub with lower + tighten <= q + dq <= upper - tighten."""
+    for k in range(q.shape[0]):
+        lb[k] = max(lb[k], lower[k] + tighten - q[k])
+        ub[k] = min(ub[k], upper[k] - tighten - q[k])
+
+
+@njit(cache=True, nogil=True)
+def step_bounds(step, lb, ub):  # pragma: no cover - compiled
+    """Intersect lb <= dq <= ub with |dq| <= step."""
+    for k in range(step.shape[0]):
+        lb[k] = max(lb[k], -step[k])
+        ub[k] = min(ub[k], step[k])
+
+
+@njit(cache=True, nogil=True)
+def height_rows(J, world, first, lift, tighten, G, h):  # pragma: no cover - compiled
+    """Rows of z - lift >= tighten for the points from ``first`` on: G = -dz/dq, h."""
+    for r in range(G.shape[0]):
+        h[r] = world[first + r, 2] - lift[r] - tighten
+        for v in range(G.shape[1]):
+            G[r, v] = -J[first + r, 2, v]
+
+
+@njit(cache=True, nogil=True)
+def _gram_solve(NT, q, rhs, L, out):  # pragma: no cover - compiled
+    """Solve (N N^T) out = rhs by Cholesky, N = the first q rows of NT (q x n).
+
+    Returns False when the Gram matrix is (numerically) singular.
+    """
+    n = NT.shape[1]
+    for i in range(q):
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(n):
+                s += NT[i, k] * NT[j, k]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            if i == j:
+                if s <= 1e-14:
+                    return False
+                L[i, i] = math.sqrt(s)
+            else:
+                L[i, j] = s / L[j, j]
+    for i in range(q):                             # L z = rhs
+        s = rhs[i]
+        for k in range(i):
+            s -= L[i, k] * out[k]
+        out[i] = s / L[i, i]
+    for i in range(q - 1, -1, -1):                 # L^T out = z
+        s = out[i]
+        for k in range(i + 1, q):
+            s -= L[k, i] * out[k]
+        out[i] = s / L[i, i]
+    return True
+
+
+@njit(cache=True, nogil=True)
+def active_set_qp(w, c, G, h, lb, ub, A, work, x):  # pragma: no cover - compiled
+    """min 1/2 x^T diag(w) x + c^T x  s.t.  G x <= h, lb <= x <= ub, from x = 0.
+
+    A primal active-set method (Nocedal & Wright, Numerical Optimization, 2nd ed.,
+    algorithm 16.3) in the scaled variable y = sqrt(w) x, where the objective is
+    1/2 |y - y_d|^2. It needs a feasible start, which from a safe q_prev dq = 0 is;
+    every iterate stays feasible. Each iteration projects the step onto the null space
+    of the active rows (a Cholesky solve with their Gram matrix, at most n x n), then
+    either moves to the first blocking row (which joins the active set) or, at the
+    equality-constrained minimum, drops an active row with a negative multiplier (the
+    lowest-numbered: Bland's rule against cycling among rows active at the start).
+
+    Scratch: ``A`` (2n + m + 2n, n) and ``work`` (at least 8n + m). Returns the number of
+    iterations (> 0) on success (x holds the minimiser), -1 if x = 0 is infeasible, -2
+    at the iteration limit, -3 if the active rows become numerically dependent.
+    """
+    n, m = w.shape[0], G.shape[0]
+    rows = 2 * n + m
+    NT = A[rows: rows + n]                         # active rows (normalised, scaled)
+    L = A[rows + n: rows + 2 * n]                  # Cholesky factor of their Gram matrix
+    # rows scaled to y and normalised; constant rows (all zero) are checked and dropped
+    count = 0
+    b = work[8 * n: 8 * n + rows]
+    for r in range(rows):
+        if r < n:
+            bound = ub[r]
+            for k in range(n):
+                A[count, k] = 0.0
+            A[count, r] = 1.0
+        elif r < 2 * n:
+            bound = -lb[r - n]
+            for k in range(n):
+                A[count, k] = 0.0
+            A[count, r - n] = -1.0
+        else:
+            bound = h[r - 2 * n]
+            for k in range(n):
+                A[count, k] = G[r - 2 * n, k]
+        if bound < 0.0:
+            return -1                              # x = 0 violates this row
+        if bound >= 1e30:
+            continue
+        norm = 0.0
+        for k in range(n):
+            A[count, k] /= math.sqrt(w[k])
+            norm += A[count, k] * A[count, k]
+        norm = math.sqrt(norm)
+        if norm < 1e-12:
+            continue
+        for k in range(n):
+            A[count, k] /= norm
+        b[count] = bound / norm
+        count += 1
+    y = work[0:n]
+    yd = work[n:2 * n]
+    p = work[2 * n:3 * n]
+    g = work[3 * n:4 * n]
+    lam = work[4 * n:5 * n]
+    rhs = work[5 * n:6 * n]
+    active = work[6 * n:7 * n]                     # row numbers of the active set
+    q = 0
+    for k in range(n):
+        y[k] = 0.0
+        yd[k] = -c[k] / math.sqrt(w[k])
+    limit = 4 * (count + n) + 20
+    for it in range(1, limit + 1):
+        scale = 0.0
+        for k in range(n):
+            g[k] = yd[k] - y[k]
+            scale = max(scale, abs(g[k]))
+        tol = 1e-12 * (1.0 + scale)
+        # multipliers lam = (N N^T)^-1 N g and step p = g - N^T lam
+        for i in range(q):
+            s = 0.0
+            for k in range(n):
+                s += NT[i, k] * g[k]
+            rhs[i] = s
+        if q > 0 and not _gram_solve(NT, q, rhs, L, lam):
+            return -3
+        step = 0.0
+        for k in range(n):
+            s = g[k]
+            for i in range(q):
+                s -= NT[i, k] * lam[i]
+            p[k] = s
+            step = max(step, abs(s))
+        if step <= tol or q == n:
+            drop = -1
+            for i in range(q):
+                if lam[i] < -tol and (drop < 0 or active[i] < active[drop]):
+                    drop = i
+            if drop < 0:
+                for k in range(n):
+                    x[k] = y[k] / math.sqrt(w[k])
+                return it
+            for i in range(drop, q - 1):
+                active[i] = active[i + 1]
+                for k in range(n):
+                    NT[i, k] = NT[i + 1, k]
+            q -= 1
+            continue
+        alpha, block = 1.0, -1
+        for r in range(count):
+            member = False
+            for i in range(q):
+                if int(active[i]) == r:
+                    member = True
+            if member:
+                continue
+            ap = 0.0
+            ay = 0.0
+            for k in range(n):
+                ap += A[r, k] * p[k]
+                ay += A[r, k] * y[k]
+            if ap > 1e-9 * step:
+                s = max((b[r] - ay) / ap, 0.0)
+                if s < alpha:
+                    alpha, block = s, r
+        for k in range(n):
+            y[k] += alpha * p[k]
+        if block >= 0:
+            active[q] = block
+            for k in range(n):
+                NT[q, k] = A[block, k]
+            q += 1
+    return -2

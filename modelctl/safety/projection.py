@@ -42,6 +42,8 @@ class Projection:
                  joint_names: tuple[str, ...]) -> None:
         self.rules = rules
         self.row_rules = tuple(r for r in rules if r.rows)
+        #: rules whose bounds() is their own (the base class's adds nothing)
+        self.box_rules = tuple(r for r in rules if type(r).bounds is not Rule.bounds)
         self.tighten = settings.tighten
         self.joint_names = joint_names
         if settings.weights and len(settings.weights) != nv:
@@ -75,9 +77,9 @@ class Projection:
         False (and :attr:`failure` says why) when the box is empty: a joint starts
         outside its limits by more than one cycle's motion can mend.
         """
-        self.lb.fill(-np.inf)
-        self.ub.fill(np.inf)
-        for rule in self.rules:
+        self.lb[:] = -np.inf
+        self.ub[:] = np.inf
+        for rule in self.box_rules:
             rule.bounds(prev, self.lb, self.ub, 0.0)
         k = kernels.shrink_box(self.lb, self.ub, self.box_shrink)
         if k >= 0:

@@ -126,6 +126,42 @@ class DAQPSolver(QPSolver):
         return x
 
 
+class ActiveSetSolver(QPSolver):
+    """The compiled primal active-set method of :func:`.kernels.active_set_qp`.
+
+    No Python solver interface in the loop: one compiled call. It starts from dq = 0,
+    which is feasible whenever the base configuration is safe (the projection's rows never
+    exclude it then); when it is not, or the method hits its iteration limit, the problem
+    goes to DAQP instead.
+    """
+
+    name = "active_set"
+
+    def __init__(self, n: int, m: int, tolerance: float) -> None:
+        super().__init__(n, m, tolerance)
+        self._A = np.zeros((4 * n + m, n))
+        self._work = np.zeros(10 * n + m)
+        self._x = np.zeros(n)
+        #: iterations of the last solve (0 when it went to the fallback)
+        self.iterations = 0
+        self._fallback: QPSolver | None = None
+        #: solves that went to the fallback (for the benchmark and the tests)
+        self.fallbacks = 0
+
+    def _solve(self, w, c, G, h, lb, ub):
+        status = kernels.active_set_qp(w, c, G, h, lb, ub, self._A, self._work, self._x)
+        if status > 0:
+            self.iterations = status
+            return self._x
+        self.iterations = 0
+        self.fallbacks += 1
+        if self._fallback is None:
+            self._fallback = DAQPSolver(self.n, self.m, self.tolerance)
+        x = self._fallback._solve(w, c, G, h, lb, ub)
+        self.failure = self._fallback.failure
+        return x
+
+
 class OSQPSolver(QPSolver):
     name = "osqp"
 
@@ -228,11 +264,13 @@ class QpsolversSolver(QPSolver):
 
 def make_solver(name: str, n: int, m: int, tolerance: float = 1e-7) -> QPSolver:
     """The solver called ``name``, set up for n variables and m rows."""
+    if name == ActiveSetSolver.name:
+        return ActiveSetSolver(n, m, tolerance)
     available = set(qpsolvers.available_solvers)
     if name not in available:
-        raise ConfigError(f"QP solver '{name}' is not installed; installed: "
-                          f"{', '.join(sorted(available))} (pip install modelctl[solvers] "
-                          "adds daqp and proxqp)")
+        names = ", ".join(sorted(available | {ActiveSetSolver.name}))
+        raise ConfigError(f"QP solver '{name}' is not installed; installed: {names} "
+                          "(pip install modelctl[solvers] adds proxqp)")
     if name == "osqp":
         return OSQPSolver(n, m, tolerance)
     if name == "proxqp":

@@ -181,9 +181,10 @@ class SphereModel:
         In float64 (the default) compiled (:func:`.kernels.batch_min`): the chain's forward
         kinematics, the sphere centres and every pair margin for blocks of configurations
         in component-major layout, so that the loops over configurations vectorise;
-        ``pairs`` then costs nothing (with ``pairs=False`` the pair is None). ``dtype=np.float32`` does the
-        sphere part in single precision with numpy in chunks that stay in cache
-        (about 1e-7 m of error; the kinematics stay in double precision).
+        ``pairs`` then costs nothing (with ``pairs=False`` the pair is None).
+        ``dtype=np.float32`` does the sphere part in single precision with numpy in chunks
+        that stay in cache (about 1e-7 m of error; the kinematics stay in double
+        precision).
         """
         q = np.atleast_2d(np.asarray(q, dtype=float))
         if dtype == np.float64:

@@ -45,9 +45,4 @@ class JointLimits(Rule):
     def bounds(self, state: SafetyState, lb: np.ndarray, ub: np.ndarray, tighten: float
                ) -> None:
         # lower + tighten <= q + dq <= upper - tighten (exact: the rule is linear in dq)
-        np.subtract(self.lower, state.q, out=self._below)
-        self._below += tighten
-        np.maximum(lb, self._below, out=lb)
-        np.subtract(self.upper, state.q, out=self._below)
-        self._below -= tighten
-        np.minimum(ub, self._below, out=ub)
+        kernels.limit_bounds(state.q, self.lower, self.upper, tighten, lb, ub)

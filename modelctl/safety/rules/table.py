@@ -51,6 +51,5 @@ class TableTop(Rule):
                   ) -> None:
         # margin + dz/dq dq >= tighten  <=>  -dz/dq dq <= margin - tighten
         state.ensure_jacobians()
-        np.negative(state.point_jacobians[self.first:, 2, :], out=G)
-        kernels.height_margins(state.points, self.first, self.lift, h)
-        h -= tighten
+        kernels.height_rows(state.point_jacobians, state.points, self.first, self.lift,
+                            tighten, G, h)

@@ -49,8 +49,4 @@ class VelocityLimits(Rule):
     def bounds(self, state: SafetyState, lb: np.ndarray, ub: np.ndarray, tighten: float
                ) -> None:
         # around the previous safe configuration, state.q is where the step starts
-        step = self._steps(state.dt)
-        np.minimum(ub, step, out=ub)
-        np.negative(lb, out=lb)
-        np.minimum(lb, step, out=lb)
-        np.negative(lb, out=lb)
+        kernels.step_bounds(self._steps(state.dt), lb, ub)

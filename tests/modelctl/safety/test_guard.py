@@ -123,7 +123,7 @@ def test_projection_slides_along_the_table(qp_guard, guard, arm_config):
     assert qp_tip[2] - z_min < 0.03                    # and stayed down on the table
 
 
-@pytest.mark.parametrize("solver", ["osqp", "daqp", "proxqp"])
+@pytest.mark.parametrize("solver", ["active_set", "osqp", "daqp", "proxqp"])
 def test_solvers_agree(arm, arm_config, solver):
     g = SafetyGuard.from_config(arm, arm_config, qp=True, solver=solver)
     ref = SafetyGuard.from_config(arm, arm_config, qp=True, solver="osqp")
