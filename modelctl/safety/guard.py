@@ -40,6 +40,8 @@ from modelctl.safety.spheres import SphereModel
 from modelctl.safety.state import SafetyState
 from modelctl.safety.verdict import Status, Verdict
 
+_NUMBER = (int, float)
+
 #: how many times a projected step that fails the exact check is halved and checked again
 BACKTRACK = 5
 
@@ -107,8 +109,9 @@ class SafetyGuard:
         """Fill every rule's margin; return the index of the first violated rule, or -1."""
         first = -1
         for k, rule in enumerate(self.rules):
-            margins[k] = rule.margin(state)
-            if first < 0 and not margins[k] >= 0.0:
+            m = rule.margin(state)
+            margins[k] = m
+            if first < 0 and not m >= 0.0:
                 first = k
         return first
 
@@ -145,7 +148,7 @@ class SafetyGuard:
             cmd = np.asarray(q_cmd, dtype=float)
         except (TypeError, ValueError):
             cmd = None
-        if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
+        if not (isinstance(dt, _NUMBER) and math.isfinite(dt) and dt > 0):
             v.status, v.detail = Status.HELD_BAD_INPUT, f"cycle time dt = {dt!r} s"
             return self.out, v
         if cmd is None or cmd.shape != (nv,):

@@ -76,10 +76,11 @@ class GuardSettings:
     """``[guard]``: projection of unsafe commands onto the safe set (optional QP layer)."""
 
     qp: bool = False
-    solver: str = "daqp"
+    solver: str = "active_set"
     #: weights of ||q - q_cmd||^2_W, one per joint (default: all 1)
     weights: tuple[float, ...] = ()
-    #: the QP keeps this much extra margin (m or rad) against linearisation error
+    #: the QP keeps this much extra margin (m or rad) against linearisation error, but
+    #: never more than a row's margin at q_prev (so the QP stays feasible there)
     tighten: float = 0.001
     #: how many of the closest sphere pairs enter the QP each cycle
     pairs_in_qp: int = 8
@@ -173,7 +174,7 @@ def _self_collision(path: Path, data: object) -> SelfCollisionSettings:
 def _guard(path: Path, data: object) -> GuardSettings:
     t = _Table(path, "guard", data)
     qp = t.boolean("qp", False)
-    solver = t.string("solver", "daqp") or "daqp"
+    solver = t.string("solver", "active_set") or "active_set"
     t.used.add("weights")
     weights_raw = t.data.get("weights", [])
     if not isinstance(weights_raw, list) or not all(

@@ -4,9 +4,12 @@ The problem has a fixed shape: n variables (the step dq), box bounds lb <= dq <=
 m inequality rows G dq <= h, objective 1/2 dq^T diag(w) dq + c^T dq. Only the numbers
 change between cycles, so a solver is built once for (n, m) and then updated:
 
-- ``daqp`` (default: the fastest that passes the exactness checks, see
-  docs/performance.md): DAQP's own ``daqp.Model``, set up once, then updated and solved
-  each cycle. It is a dual active-set method: for 5 variables and about 30 rows it
+- ``active_set`` (default: the fastest, and exact; see docs/performance.md): the compiled
+  primal active-set method of :func:`.kernels.active_set_qp`, one call without any
+  solver interface, started from dq = 0 (feasible whenever q_prev is safe); problems it
+  cannot start or finish go to DAQP.
+- ``daqp``: DAQP's own ``daqp.Model``, set up once, then updated and solved each
+  cycle. It is a dual active-set method: for 5 variables and about 30 rows it
   finishes in a few iterations with an exact (not approximate) active set. Each solve
   starts from an empty active set: warm-starting from the last cycle's set was seen to
   return "solved" for an infeasible problem after the bounds changed.
@@ -16,7 +19,7 @@ change between cycles, so a solver is built once for (n, m) and then updated:
   tolerances are tightened and the solution polished.
 - ``proxqp``: ProxSuite's dense ProxQP with box constraints, initialised once, then
   updated.
-- any other name qpsolvers knows (``daqp``, ``quadprog``, ...): solved through
+- any other name qpsolvers knows (``quadprog``, ``clarabel``, ...): solved through
   ``qpsolvers.solve_qp`` on preallocated arrays (those solvers have no persistent state
   to keep).
 

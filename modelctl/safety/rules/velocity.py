@@ -38,7 +38,9 @@ class VelocityLimits(Rule):
         return self._step
 
     def margin(self, state: SafetyState) -> float:
-        return kernels.step_margin(state.q, state.q_prev, self._steps(state.dt))
+        if state.dt != self._dt:
+            self._steps(state.dt)
+        return kernels.step_margin(state.q, state.q_prev, self._step)
 
     def detail(self, state: SafetyState) -> str:
         k = int(np.argmin(self._gaps(state)))

@@ -17,7 +17,7 @@ def test_shipped_safety_settings(arm_config):
     assert s.table.z_min == pytest.approx(0.01)
     assert s.table.points == ("tcp", "cutter_tip")
     assert s.self_collision.buffer == 0.005 and len(s.self_collision.spheres) == 12
-    assert s.guard.qp is False and s.guard.solver == "daqp"
+    assert s.guard.qp is False and s.guard.solver == "active_set"
 
 
 @pytest.mark.parametrize("extra, fragment", [
