@@ -151,3 +151,5 @@ def main() -> None:
         setup = _per_call_us(fresh, calls=100, blocks=9)
         print(f"  {solver:<8} set up once, solve: {warm:7.1f} ({ratio(warm, ref)})   "
               f"set up + solve: {setup:7.1f}")
+    print(f"\nreference timed again at the end: {reference_us():.2f} us (the ratios above use "
+          f"the first, {ref:.2f} us; the machine's load changes within a run)")

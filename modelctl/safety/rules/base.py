@@ -18,7 +18,10 @@ class Rule(ABC):
     - :meth:`bounds` and :meth:`linearize`: the rule around the configuration in
       ``state`` as lb <= dq <= ub and ``rows`` inequalities G dq <= h, for a step dq of
       duration ``state.dt``; written into the caller's arrays so that the QP's structure
-      is fixed once (``rows`` never changes).
+      is fixed once (``rows`` never changes). Each row's h is the margin that row keeps
+      (minus ``tighten``): the QP (:mod:`..projection`) calls both with ``tighten = 0``
+      and applies its own tightening, never more than a row's margin, so that dq = 0
+      stays feasible from a safe configuration; a box is exact (it is linear in dq).
     """
 
     #: short name, used in verdicts and logs

@@ -186,4 +186,5 @@ def test_adversarial_stream_holds_only_for_solver_failures(qp, arm, arm_config, 
         q = out.copy()
     held = statuses.get("held_infeasible", 0) + statuses.get("held_unsafe_solution", 0)
     assert held <= 3, statuses                       # 6.6 % before this fix
+    assert getattr(qp.projection.solver, "fallbacks", 0) == 0     # active_set never gave up
     assert statuses.get("projected", 0) > 300, statuses
