@@ -188,3 +188,30 @@ def test_adversarial_stream_holds_only_for_solver_failures(qp, arm, arm_config, 
     assert held <= 3, statuses                       # 6.6 % before this fix
     assert getattr(qp.projection.solver, "fallbacks", 0) == 0     # active_set never gave up
     assert statuses.get("projected", 0) > 300, statuses
+
+
+def test_the_issue_s_frozen_configuration_is_not_frozen(qp, arm, arm_config, spheres,
+                                                        independent):
+    """Issue 10: at q ~ (-2.885, 0.401, -1.299, -0.703, -0.773) the self-collision margin
+    was 2.3e-5 m and every cycle was held as infeasible for 4 s, whatever the command.
+    Placed at that margin (moved along the margin's gradient from the printed, rounded
+    configuration), 400 cycles of random commands, towards and away from the boundary,
+    are all accepted or projected."""
+    q = np.array([-2.885, 0.401, -1.299, -0.703, -0.773])
+    for _ in range(20):                                   # Newton steps onto margin 2.3e-5
+        m = _margin(qp, q, "self_collision")
+        if abs(m - 2.3e-5) < 2e-6:
+            break
+        g = _gradient(qp, q, "self_collision")
+        q = q + (2.3e-5 - m) * g / (g @ g)
+    assert qp.check(q, q, DT).ok and abs(qp.verdict.margin("self_collision") - 2.3e-5) < 2e-6
+    rng = np.random.default_rng(5)
+    start = q.copy()
+    for cycle in range(400):
+        if cycle % 50 == 0:
+            q = start.copy()                              # back to the boundary
+        cmd = q + rng.uniform(-1.5, 1.5, arm.nv) * arm.velocity_limit * DT
+        out, v = qp.filter(q, cmd, DT)
+        assert v.ok, v.message
+        _assert_safe(out, q, arm, arm_config, spheres, independent)
+        q = out.copy()
