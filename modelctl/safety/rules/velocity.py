@@ -38,7 +38,9 @@ class VelocityLimits(Rule):
         return self._step
 
     def margin(self, state: SafetyState) -> float:
-        return kernels.step_margin(state.q, state.q_prev, self._steps(state.dt))
+        if state.dt != self._dt:
+            self._steps(state.dt)
+        return kernels.step_margin(state.q, state.q_prev, self._step)
 
     def detail(self, state: SafetyState) -> str:
         k = int(np.argmin(self._gaps(state)))
@@ -49,8 +51,4 @@ class VelocityLimits(Rule):
     def bounds(self, state: SafetyState, lb: np.ndarray, ub: np.ndarray, tighten: float
                ) -> None:
         # around the previous safe configuration, state.q is where the step starts
-        step = self._steps(state.dt)
-        np.minimum(ub, step, out=ub)
-        np.negative(lb, out=lb)
-        np.minimum(lb, step, out=lb)
-        np.negative(lb, out=lb)
+        kernels.step_bounds(self._steps(state.dt), lb, ub)
