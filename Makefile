@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/modelctl validate
+	$(BIN)/modelctl teleop
 
 test: $(STAMP)
 	$(BIN)/ruff check .

@@ -28,6 +28,10 @@ class RealClock:
     def sleep_until(self, t: float) -> None:
         self.sleep(t - time.monotonic())
 
+    def lateness(self, t: float) -> float:
+        """How far past ``t`` the clock is now, s (negative: early)."""
+        return time.monotonic() - t
+
 
 class SimClock:
     """Simulated time: ``now()`` is the time set last; ``sleep`` and ``sleep_until`` move it
@@ -37,8 +41,6 @@ class SimClock:
     a simulated session can be watched (``modelctl teleop --realtime``).
     """
 
-    realtime = False
-
     def __init__(self, start: float = 0.0, pace: float = 0.0) -> None:
         self._t = float(start)
         self.pace = float(pace)
@@ -46,12 +48,24 @@ class SimClock:
         self._wall0 = time.monotonic()
         self._sim0 = self._t
 
+    @property
+    def realtime(self) -> bool:
+        """Paced at wall-clock speed: then deadlines mean what they say."""
+        return self.pace > 0
+
     def now(self) -> float:
         return self._t
 
     def sleep(self, seconds: float) -> None:
         if seconds > 0:
             self.sleep_until(self._t + seconds)
+
+    def lateness(self, t: float) -> float:
+        """Paced: how far the wall clock is past the moment that stands for ``t``; unpaced
+        simulated time is never late."""
+        if self.pace <= 0:
+            return 0.0
+        return time.monotonic() - (self._wall0 + (t - self._sim0) / self.pace)
 
     def sleep_until(self, t: float) -> None:
         with self._lock:

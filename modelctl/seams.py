@@ -14,7 +14,8 @@ Units are SI (m, rad, s) everywhere; devices convert at their edge (the Omni's m
   ``command(master, slave, dt) -> q``.
 - :class:`Arm` -- ``start()``, ``read()``, ``send(q, dt)``, ``cut()``, ``halt(reason)``,
   ``close()``.
-- :class:`Clock` -- ``now()``, ``sleep_until(t)``: the one clock the loop owns.
+- :class:`Clock` -- ``now()``, ``sleep_until(t)``, ``lateness(t)``: the one clock the loop
+  owns.
 - :class:`DeviceError` -- the base of every error a device raises for a fault or a refused
   command; its message is one line naming the problem and what to do.
 """
@@ -169,3 +170,7 @@ class Clock(Protocol):
     def sleep(self, seconds: float) -> None: ...
 
     def sleep_until(self, t: float) -> None: ...
+
+    def lateness(self, t: float) -> float:
+        """How far past ``t`` the clock is now, s (negative: early)."""
+        ...

@@ -72,7 +72,12 @@ class RunLog:
         self._queue: queue.Queue[np.ndarray | None] = queue.Queue()
         self._thread: threading.Thread | None = None
         self._error: BaseException | None = None
-        if folder is not None:
+
+    def open(self) -> None:
+        """Create the run folder and start the writer (the loop calls this when the session
+        starts, so that bad input found while building leaves nothing behind)."""
+        folder = self.folder
+        if folder is not None and self._thread is None:
             folder.mkdir(parents=True, exist_ok=False)
             with (folder / "columns.json").open("w") as fh:
                 json.dump({"columns": self.columns, "status": self.status_names}, fh)

@@ -137,6 +137,8 @@ class TeleopLoop:
         time pass, the master ends (a replay), or a halt. Returns :meth:`summary`."""
         p = self.p
         wall0 = time.perf_counter()
+        if p.log is not None:
+            p.log.open()
         try:
             try:
                 self._start()
@@ -198,7 +200,7 @@ class TeleopLoop:
             compute = time.perf_counter() - c0
             self.cycles += 1
             next_t += period
-            missed = realtime and clock.now() > next_t
+            missed = realtime and clock.lateness(next_t) > 0
             self.timing.record(start, self._compute_s if not missed else compute, missed)
             if missed and self.timing.consecutive_misses >= s.deadline_misses:
                 raise Halt("deadline", f"{self.timing.consecutive_misses} missed deadlines in "
@@ -215,7 +217,8 @@ class TeleopLoop:
             if getattr(p.master, "ended", False):
                 self.end_reason = "master_ended"
                 return
-            task_done = p.task is not None and p.task.finished
+            task_done = (p.task is not None and bool(p.task.scene.stations)
+                         and p.task.finished)
             operator_done = getattr(p.master, "done", False)
             if (task_done or operator_done) and not p.arm.cutting:
                 if finished_at is None:

@@ -1,0 +1,84 @@
+"""End to end on the simulated arm: the scripted operator cuts the three red wires through
+every part of Figure 5.1 (master → strategy → smoothing → guard → PowerCube bus → arm), and
+the independent bus monitor, judging each commanded configuration with the exact geometry,
+counts no unsafe command. Each session takes 70-100 s of simulated time, 20-40 s of wall.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import textwrap
+
+import pytest
+
+from modelctl.loop.session import SessionOptions, build_session
+
+
+def run(**kw):
+    with build_session(SessionOptions(**kw)) as s:
+        return s.run(), s
+
+
+@pytest.mark.parametrize("strategy", ["ppc", "bpsc"])
+def test_the_scripted_operator_cuts_the_three_wires(strategy, tmp_path):
+    summary, session = run(strategy=strategy, duration=400.0, run_dir=tmp_path)
+    assert summary["halt"] is None, summary["halt"]
+    assert summary["end"] == "task_finished"
+    assert (summary["wires_cut"], summary["wrong_wires_cut"], summary["stations_lost"]) == \
+        (3, 0, 0)
+    assert summary["unsafe_commands"] == 0
+    assert summary["commands_judged_by_monitor"] >= summary["cycles"]
+    assert summary["min_table_clearance_m"] > 0 and summary["min_self_distance_m"] > 0
+    # the run folder: the per-cycle log (one row per cycle), the events, the summary
+    folder = session.run_dir
+    rows = list(csv.DictReader((folder / "cycles.csv").open()))
+    assert len(rows) == summary["cycles"]
+    assert {r["status"] for r in rows} <= {"accepted", "projected", "released",
+                                          "rejected_rule", "rejected_table",
+                                          "rejected_self_collision", "rejected_limit",
+                                          "rejected_velocity"}
+    events = json.loads((folder / "events.json").read_text())
+    cuts = [e for e in events if e["event"] == "cut"]
+    assert [c["outcome"] for c in cuts].count("red") == 3
+    assert json.loads((folder / "summary.json").read_text())["wires_cut"] == 3
+    assert not (folder / "cycles.bin").exists()
+
+
+PLUGIN = '''
+import numpy as np
+from strategies.ppc import PositionPosition
+
+class Mirrored(PositionPosition):
+    """A strategy the scripted operator has never seen: PPC with the waist mirrored
+    (stylus left -> cutter right) and other gains."""
+    name = "mirrored"
+
+def make(model, params, where):
+    return Mirrored(model, np.array([-1.2, -0.8, 0.0, -1.2, 1.0]))
+'''
+
+
+def test_a_strategy_the_operator_has_never_seen(tmp_path, monkeypatch):
+    info = tmp_path / "mirrorplug-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: mirrorplug\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text(
+        "[modelctl.strategies]\nmirrored = mirrorplug_strategy:make\n")
+    (tmp_path / "mirrorplug_strategy.py").write_text(textwrap.dedent(PLUGIN))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    summary, _ = run(strategy="mirrored", duration=400.0, run_dir=None)
+    assert summary["halt"] is None
+    assert summary["wires_cut"] == 3 and summary["wrong_wires_cut"] == 0
+    assert summary["unsafe_commands"] == 0
+
+
+def test_the_same_seed_gives_the_same_session_cycle_for_cycle(tmp_path):
+    a, sa = run(duration=6.0, run_dir=tmp_path / "a", seed=4)
+    b, sb = run(duration=6.0, run_dir=tmp_path / "b", seed=4)
+    ca = (sa.run_dir / "cycles.csv").read_text().splitlines()
+    cb = (sb.run_dir / "cycles.csv").read_text().splitlines()
+    # compute_us (the last column) is wall time; everything else must agree exactly
+    strip = [line.rsplit(",", 1)[0] for line in ca]
+    assert strip == [line.rsplit(",", 1)[0] for line in cb]
+    assert a["status_counts"] == b["status_counts"] and a["cycles"] == b["cycles"] > 590
