@@ -65,8 +65,8 @@ def test_a_module_that_stops_answering_halts_the_arm():
         s.loop.p.watchers = (fail,)
         summary = s.run()
         # every module that still listens was halted (the silent one hears nothing)
-        for m in (1, 2, 4, 5):
-            assert s.sim.sim.snapshot(m).state & p.State.HALT
+        assert s.sim.sim.wait_for(lambda sim: all(sim.snapshot(m).state & p.State.HALT
+                                                  for m in (1, 2, 4, 5)))
     assert summary["halt"]["cause"] == "driver"
     assert "module 3" in summary["halt"]["message"]
 

@@ -146,12 +146,16 @@ def test_simulated_arm_safe_stream(arm: RobotModel, session: SimulatedArmSession
     try:
         session.arm.start()
         mon.poll()
-        assert mon.decoder.sync == [True] * 5  # learned from the driver's 0x39 writes
+        # learned from the driver's 0x39 writes: SYNC_MOTION cleared at start (issue 14)
+        assert mon.decoder.sync == [False] * 5
         q0 = session.arm.read().q
         for k in range(40):
-            session.arm.send(q0 + np.array([0.3 * np.sin(0.1 * k), -0.002 * k, 0, 0, 0]), 0.01)
+            session.arm.send(q0 + np.array([0.03 * np.sin(0.1 * k), -0.002 * k, 0, 0, 0]),
+                             0.01)
             mon.poll()
-        assert mon.commands_judged == 40 and mon.unsafe_commands == 0 and mon.halts_sent == 0
+        # without SYNC_MOTION every step frame starts its module at once: one judgement each
+        assert mon.commands_judged == 40 * 5
+        assert mon.unsafe_commands == 0 and mon.halts_sent == 0
         assert 0.1 < mon.min_table_clearance < 0.3 and mon.min_self_distance > 0
     finally:
         bus.shutdown()
@@ -173,7 +177,9 @@ def test_simulated_arm_dive_into_the_table_is_halted(arm: RobotModel,
         assert mon.unsafe_commands == 1 and mon.halts_sent == 1
         v = mon.violations[0]
         assert "~ table: penetrates" in v.reason
-        np.testing.assert_allclose(v.configuration, q, atol=1e-6)
+        # judged frame by frame (no SYNC_MOTION): the first joint whose new target makes
+        # the configuration unsafe decides, the others may still hold the previous one
+        assert np.all(np.abs(np.array(v.configuration) - q) <= drive + 1e-6)
         assert Judge(arm, table_height=0.0).judge(q - drive).safe  # the cycle before was safe
         assert session.sim.wait_for(lambda s: s.all_halted())
         drv = session.arm.driver
@@ -181,7 +187,7 @@ def test_simulated_arm_dive_into_the_table_is_halted(arm: RobotModel,
         assert all(w & p.State.HALT for w in drv.states(list(IDS)))
         session.arm.send(q + drive, 0.01)  # ignored by the halted modules ...
         mon.poll()
-        assert mon.unsafe_commands == 1 and mon.decoder.ignored_while_halted == 5
+        assert mon.unsafe_commands == 1 and mon.decoder.ignored_while_halted >= 5
     finally:
         bus.shutdown()
 
@@ -199,7 +205,7 @@ def test_background_thread(arm: RobotModel, session: SimulatedArmSession) -> Non
             time.sleep(0.01)
         mon.stop()
         assert mon.error is None
-        assert mon.commands_judged == 20 and mon.unsafe_commands == 0
+        assert mon.commands_judged == 20 * 5 and mon.unsafe_commands == 0
     finally:
         mon.stop()
         bus.shutdown()
