@@ -10,10 +10,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
-from modelctl.config import ModelSection, _Table
 from modelctl.errors import ConfigError
+from modelctl.tomltable import Table as _Table
+
+#: the sections this module reads
+SAFETY_SECTIONS = ("limits", "table", "self_collision", "guard")
+
+
+class ToolFrames(Protocol):
+    """What the table section needs of ``[model]`` (modelctl.config.ModelSection)."""
+
+    tool_frame: str | None
+    cutter_frame: str | None
 
 
 @dataclass(frozen=True)
@@ -104,9 +114,9 @@ def _limits(path: Path, data: object) -> LimitsSettings:
     return out
 
 
-def _table(path: Path, data: object, model: ModelSection) -> TableSettings:
+def _table(path: Path, data: object, model: ToolFrames) -> TableSettings:
     t = _Table(path, "table", data)
-    default_points = (model.tool_frame,) + ((model.cutter_frame,) if model.cutter_frame else ())
+    default_points = tuple(n for n in (model.tool_frame, model.cutter_frame) if n)
     points = t.strings("points") if "points" in t.data else default_points
     out = TableSettings(height=t.number_or("height", 0.0),
                         margin=t.number_or("margin", 0.01, minimum=0.0), points=points)
@@ -189,7 +199,7 @@ def _guard(path: Path, data: object) -> GuardSettings:
     return out
 
 
-def read_safety(path: Path, raw: dict[str, Any], model: ModelSection) -> SafetySettings:
+def read_safety(path: Path, raw: dict[str, Any], model: ToolFrames) -> SafetySettings:
     """The safety sections of one parsed configuration file (defaults where absent)."""
     return SafetySettings(
         path=path,
