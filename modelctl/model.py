@@ -13,7 +13,10 @@ functions of both::
 
 Joint values ``q`` are one number per degree of freedom (rad or m), in the order of
 :attr:`RobotModel.joint_names`; a continuous joint is one angle here even though Pinocchio
-stores it as (cos, sin). Nothing in this module knows the Schunk arm or its joint count.
+stores it as (cos, sin). A mimic joint follows its leader (Pinocchio's mimic joints) and
+has no value of its own; a locked joint (``lock``) is held at its value and leaves ``q``.
+Meshes are found as :mod:`modelctl.packages` says. Nothing in this module knows the Schunk
+arm or its joint count.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,6 +32,7 @@ import numpy as np
 import pinocchio as pin
 
 from modelctl.errors import InputError, URDFError
+from modelctl.packages import resolve_mesh, search_dirs
 from modelctl.urdf import URDFInfo, read_urdf
 
 #: Reference frame for point velocities: origin at the frame, axes of the world.
@@ -74,15 +78,31 @@ class RobotModel:
     _q_index: tuple[int, ...] = field(repr=False)
     _unbounded: tuple[bool, ...] = field(repr=False)
 
+    #: joints held at a fixed value (rad or m), not part of q
+    locked: Mapping[str, float] = field(default_factory=dict)
+
     @classmethod
-    def from_urdf(cls, path: str | Path) -> RobotModel:
-        """Load ``path``; every problem with the file raises one-line :class:`URDFError`."""
+    def from_urdf(cls, path: str | Path, package_dirs: Sequence[str | Path] = (),
+                  lock: Mapping[str, float] | None = None) -> RobotModel:
+        """Load ``path``; every problem with the file raises one-line :class:`URDFError`.
+
+        ``package_dirs`` come first where ``package://`` meshes are looked for;
+        ``lock`` holds joints (and the mimic joints that follow them) at a value.
+        """
         info = read_urdf(path)
+        dirs = search_dirs(info.path, package_dirs)
+        pin_dirs: list[str] = []
+        for link, filename in info.collision_meshes:
+            _, root = resolve_mesh(filename, info.path, dirs, link, package_dirs)
+            if root is not None and str(root) not in pin_dirs:
+                pin_dirs.append(str(root))
+        mimic = any(j.mimic is not None for j in info.joints)
         with _captured_stderr() as console:
             try:
-                model = pin.buildModelFromUrdf(str(info.path))
+                model = pin.buildModelFromUrdf(str(info.path), mimic=mimic)
                 geometry = pin.buildGeomFromUrdf(model, str(info.path),
-                                                 pin.GeometryType.COLLISION)
+                                                 pin.GeometryType.COLLISION,
+                                                 package_dirs=pin_dirs)
             except (ValueError, RuntimeError) as exc:
                 error = exc
             else:
@@ -92,10 +112,15 @@ class RobotModel:
                           str(error).splitlines()[0])
             raise URDFError(f"{info.path}: Pinocchio cannot build the model ({detail}); "
                             "fix the URDF") from None
+        locked = dict(lock or {})
+        if locked:
+            model, geometry = _locked(model, geometry, info, locked)
         _name_geometry(geometry, model, info)
         q_index, unbounded, names = [], [], []
         for j in range(1, model.njoints):
             jm = model.joints[j]
+            if jm.nv == 0:        # a mimic joint: it follows its leader
+                continue
             if jm.nv != 1:
                 raise URDFError(f"{info.path}: joint '{model.names[j]}' has {jm.nv} degrees of "
                                 "freedom; modelctl supports 1-DoF joints only")
@@ -108,7 +133,32 @@ class RobotModel:
                           for i, u in zip(q_index, unbounded, strict=True)])
         return cls(model, geometry, info, tuple(names), _readonly(lower), _readonly(upper),
                    _readonly(model.velocityLimit), _readonly(model.effortLimit),
-                   tuple(q_index), tuple(unbounded))
+                   tuple(q_index), tuple(unbounded), locked)
+
+    def end_link(self) -> str:
+        """The last link of the chain: the leaf link behind the most joints of ``q``.
+
+        Ties go to the deepest leaf (most links), then to the first in the file. This is
+        the tool frame of a URDF whose configuration names none.
+        """
+        free = set(self.joint_names)
+        parent = {j.child: j for j in self.urdf.joints}
+        children = {j.parent for j in self.urdf.joints}
+        best: tuple[int, int, int] | None = None
+        name = self.urdf.links[-1]
+        for order, link in enumerate(self.urdf.links):
+            if link in children:
+                continue
+            moving = depth = 0
+            k = link
+            while k in parent:
+                moving += parent[k].name in free
+                depth += 1
+                k = parent[k].parent
+            key = (moving, depth, -order)
+            if best is None or key > best:
+                best, name = key, link
+        return name
 
     # -- sizes and names ---------------------------------------------------------------
     @property
@@ -182,6 +232,42 @@ class RobotModel:
 
     def workspace(self) -> Workspace:
         return Workspace(self)
+
+
+def _locked(model: pin.Model, geometry: pin.GeometryModel, info: URDFInfo,
+            locked: dict[str, float]) -> tuple[pin.Model, pin.GeometryModel]:
+    """The model with the joints of ``locked`` (and their mimic followers) held fixed."""
+    joints = {j.name: j for j in info.joints}
+    for name, value in list(locked.items()):
+        joint = joints.get(name)
+        if joint is None or joint.type == "fixed":
+            movable = ", ".join(j.name for j in info.joints if j.type != "fixed")
+            raise URDFError(f"{info.path}: cannot lock '{name}': not a movable joint of the "
+                            f"URDF (movable: {movable}); correct [model] lock")
+        if joint.mimic is not None and joint.mimic[0] not in locked:
+            raise URDFError(f"{info.path}: cannot lock '{name}' alone: it mimics "
+                            f"'{joint.mimic[0]}'; lock '{joint.mimic[0]}' instead")
+        jid = model.getJointId(name)
+        jm = model.joints[jid]
+        if jm.nv == 1 and jm.nq == 1:
+            lo, hi = model.lowerPositionLimit[jm.idx_q], model.upperPositionLimit[jm.idx_q]
+            if not lo <= value <= hi:
+                raise URDFError(f"{info.path}: [model] lock {name} = {value} is outside the "
+                                f"joint's limits [{lo}, {hi}]; give a value inside them")
+    for j in info.joints:             # followers of a locked leader are locked with it
+        if j.mimic is not None and j.mimic[0] in locked and j.name not in locked:
+            locked[j.name] = j.mimic[1] * locked[j.mimic[0]] + j.mimic[2]
+    q_ref = pin.neutral(model)
+    ids = []
+    for name, value in locked.items():
+        jid = model.getJointId(name)
+        jm = model.joints[jid]
+        if jm.nq == 1:
+            q_ref[jm.idx_q] = value
+        elif jm.nq == 2:
+            q_ref[jm.idx_q], q_ref[jm.idx_q + 1] = np.cos(value), np.sin(value)
+        ids.append(jid)
+    return pin.buildReducedModel(model, geometry, sorted(ids), q_ref)
 
 
 def _name_geometry(geometry: pin.GeometryModel, model: pin.Model, info: URDFInfo) -> None:

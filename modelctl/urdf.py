@@ -27,6 +27,8 @@ class JointInfo:
     type: str
     parent: str
     child: str
+    #: for a mimic joint: (leader joint, multiplier, offset): q = multiplier q_leader + offset
+    mimic: tuple[str, float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -40,6 +42,8 @@ class URDFInfo:
     root_link: str
     #: collision element names per link, in file order ("" where the element has no name)
     collision_names: dict[str, tuple[str, ...]]
+    #: (link, filename as written) of every collision <mesh>, in file order
+    collision_meshes: tuple[tuple[str, str], ...] = ()
 
     @property
     def movable_joints(self) -> tuple[JointInfo, ...]:
@@ -68,8 +72,9 @@ def read_urdf(path: str | Path) -> URDFInfo:
     """Check that ``path`` is a well-formed URDF of a tree of supported joints.
 
     Raises :class:`URDFError` (one line) for a missing file, broken XML, a missing name,
-    parent or child, an unknown link, an unsupported joint type (floating, planar, mimic),
-    a movable joint without limits or with an empty range, several roots, or a loop.
+    parent or child, an unknown link, an unsupported joint type (floating, planar),
+    a movable joint without limits or with an empty range, several roots, a loop, or a
+    mimic joint that follows no movable joint.
     """
     path = Path(path)
     if not path.exists():
@@ -90,6 +95,7 @@ def read_urdf(path: str | Path) -> URDFInfo:
         raise _fail(path, "<robot> has no name attribute", "add name=\"...\"")
 
     links: list[str] = []
+    meshes: list[tuple[str, str]] = []
     collision_names: dict[str, tuple[str, ...]] = {}
     for elem in root.findall("link"):
         name = elem.get("name")
@@ -99,6 +105,13 @@ def read_urdf(path: str | Path) -> URDFInfo:
             raise _fail(path, f"link '{name}' is defined twice", "give each link its own name")
         links.append(name)
         collision_names[name] = tuple(c.get("name", "") for c in elem.findall("collision"))
+        for c in elem.findall("collision"):
+            mesh = c.find("geometry/mesh")
+            if mesh is not None:
+                if not mesh.get("filename"):
+                    raise _fail(path, f"a collision <mesh> of link '{name}' has no filename",
+                                "add filename=\"package://...\" or a path")
+                meshes.append((name, mesh.get("filename", "")))
     if not links:
         raise _fail(path, "contains no <link>", "describe the robot's links and joints")
 
@@ -117,9 +130,17 @@ def read_urdf(path: str | Path) -> URDFInfo:
             raise _fail(path, f"joint '{name}' has type '{jtype}'",
                         "modelctl models serial arms with revolute, continuous, prismatic "
                         "and fixed joints")
-        if elem.find("mimic") is not None:
-            raise _fail(path, f"joint '{name}' is a mimic joint",
-                        "model coupled joints (e.g. gripper fingers) as fixed geometry")
+        mimic = None
+        mimic_elem = elem.find("mimic")
+        if mimic_elem is not None:
+            leader = mimic_elem.get("joint")
+            if not leader:
+                raise _fail(path, f"the <mimic> of joint '{name}' names no joint",
+                            "add joint=\"<the joint it follows>\"")
+            where = f"the <mimic> of joint '{name}'"
+            mult = _float_attr(path, mimic_elem, "multiplier", where)
+            offset = _float_attr(path, mimic_elem, "offset", where)
+            mimic = (leader, 1.0 if mult is None else mult, offset or 0.0)
         ends = {}
         for tag in ("parent", "child"):
             sub = elem.find(tag)
@@ -151,7 +172,7 @@ def read_urdf(path: str | Path) -> URDFInfo:
             if not lower < upper:
                 raise _fail(path, f"{where} has lower={lower} >= upper={upper}",
                             "give the joint a non-empty range (lower < upper, in rad or m)")
-        joints.append(JointInfo(name, jtype, ends["parent"], ends["child"]))
+        joints.append(JointInfo(name, jtype, ends["parent"], ends["child"], mimic))
 
     roots = [link for link in links if link not in parent_of]
     if len(roots) != 1:
@@ -164,6 +185,12 @@ def read_urdf(path: str | Path) -> URDFInfo:
             if steps > len(links):
                 raise _fail(path, f"the joints form a loop through link '{start}'",
                             "a URDF describes a tree without loops")
+    types = {j.name: j.type for j in joints}
+    for j in joints:
+        if j.mimic is not None and types.get(j.mimic[0], "fixed") == "fixed":
+            raise _fail(path, f"joint '{j.name}' mimics '{j.mimic[0]}', which is not a movable "
+                        "joint of the file", "name a revolute, continuous or prismatic joint")
     if not any(j.type != "fixed" for j in joints):
         raise _fail(path, "has no movable joint", "a robot model needs at least one joint")
-    return URDFInfo(path, robot_name, tuple(links), tuple(joints), roots[0], collision_names)
+    return URDFInfo(path, robot_name, tuple(links), tuple(joints), roots[0], collision_names,
+                    tuple(meshes))

@@ -9,6 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
+from modelctl.config import RobotConfig, load_config
+from modelctl.model import RobotModel
+from modelctl.resources import shipped_urdf
+
 
 def positive_int(text: str) -> int:
     try:
@@ -35,6 +39,22 @@ def add_urdf_argument(parser: argparse.ArgumentParser, default_name: str, flag: 
     parser.add_argument(flag, type=Path, default=None, metavar="PATH",
                         help=f"URDF of {what} (default: the shipped urdf/{default_name}); "
                         "its configuration is the .toml of the same name beside it")
+    if flag == "--urdf":
+        parser.add_argument("--package-dir", dest="package_dir", type=Path, action="append",
+                            default=[], metavar="DIR",
+                            help="a folder holding the packages of package:// meshes "
+                            "(repeatable; searched before ROS_PACKAGE_PATH, AMENT_PREFIX_PATH "
+                            "and the folders above the URDF)")
+
+
+def load_arm(args: argparse.Namespace, default_name: str, required: bool = False,
+             flag: str = "urdf") -> tuple[RobotModel, RobotConfig]:
+    """The model of ``--urdf`` (or the shipped one) and its configuration ([model] lock)."""
+    path = getattr(args, flag)
+    urdf = path if path is not None else shipped_urdf(default_name)
+    cfg = load_config(urdf, required=required)
+    model = RobotModel.from_urdf(urdf, getattr(args, "package_dir", ()), cfg.model.lock)
+    return model, cfg
 
 
 def print_json(obj: object) -> None:

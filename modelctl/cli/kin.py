@@ -12,12 +12,12 @@ import sys
 
 import numpy as np
 
-from modelctl.cli._common import add_urdf_argument, finite_float, print_json
-from modelctl.config import load_config
+from modelctl.cli._common import add_urdf_argument, finite_float, load_arm, print_json
+from modelctl.config import RobotConfig
 from modelctl.errors import ConfigError
 from modelctl.kinematics import schunk
 from modelctl.model import RobotModel, forward, frame_pose
-from modelctl.resources import ARM_URDF, shipped_urdf
+from modelctl.resources import ARM_URDF
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,7 +25,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Tool (and cutter) pose of the URDF model for joint values q.")
     add_urdf_argument(f, ARM_URDF)
     f.add_argument("--q", type=float, nargs="+", required=True, metavar="Q",
-                   help="one joint value per joint, in rad (or m), in URDF order")
+                   help="one joint value per joint, in rad (or m), in URDF order (mimic and "
+                   "locked joints have none)")
+    f.add_argument("--frame", action="append", default=None, metavar="NAME",
+                   help="report this frame (repeatable; default: [model] tool_frame and "
+                   "cutter_frame, or the last link of the chain)")
     f.add_argument("--json", action="store_true", help="print one JSON object")
     f.set_defaults(run=run_fk)
 
@@ -45,22 +49,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     i.set_defaults(run=run_ik)
 
 
-def _model(path) -> tuple[RobotModel, object]:
-    urdf = path if path is not None else shipped_urdf(ARM_URDF)
-    return RobotModel.from_urdf(urdf), load_config(urdf)
-
-
-def _frames(model: RobotModel, cfg) -> list[str]:
-    names = [cfg.model.tool_frame]
+def _frames(model: RobotModel, cfg: RobotConfig, asked: list[str] | None) -> list[str]:
+    if asked:
+        return list(asked)
+    names = [cfg.model.tool_frame or model.end_link()]
     if cfg.model.cutter_frame:
         names.append(cfg.model.cutter_frame)
     return names
 
 
 def run_fk(args: argparse.Namespace) -> int:
-    model, cfg = _model(args.urdf)
+    model, cfg = load_arm(args, ARM_URDF)
     q = model.check_q(args.q, "--q")
-    ids = {name: model.frame_id(name) for name in _frames(model, cfg)}
+    ids = {name: model.frame_id(name) for name in _frames(model, cfg, args.frame)}
     ws = model.workspace()
     forward(model, ws, q)
     poses = {name: frame_pose(model, ws, fid) for name, fid in ids.items()}
@@ -85,7 +86,7 @@ def run_fk(args: argparse.Namespace) -> int:
 
 
 def run_ik(args: argparse.Namespace) -> int:
-    model, cfg = _model(args.urdf)
+    model, cfg = load_arm(args, ARM_URDF)
     if cfg.analytic is None or cfg.analytic.kind != "schunk-dh":
         raise ConfigError(f"{model.urdf.path}: ik needs [analytic] kind = \"schunk-dh\" in the "
                           ".toml beside the URDF (the closed form of thesis §4)")
@@ -97,7 +98,7 @@ def run_ik(args: argparse.Namespace) -> int:
                   q5=args.q5, params=params)
     ws = model.workspace()
     forward(model, ws, q)
-    reached = frame_pose(model, ws, model.frame_id(cfg.model.tool_frame))[:3, 3]
+    reached = frame_pose(model, ws, model.frame_id(cfg.model.tool_frame or "tcp"))[:3, 3]
     residual = float(np.linalg.norm(reached - np.asarray(args.position)))
     outside = [n for n, v, lo, hi in zip(model.joint_names, q, model.lower, model.upper,
                                          strict=True) if not lo <= v <= hi]

@@ -46,6 +46,10 @@ class Chain:
     prismatic: tuple[bool, ...]
     #: index into q of joint j (-1 for the world)
     q_index: tuple[int, ...]
+    #: joint j turns by scale[j] q[q_index[j]] + offset[j]: (1, 0) except for mimic joints,
+    #: which follow their leader's value (empty: all (1, 0))
+    scale: tuple[float, ...] = ()
+    offset: tuple[float, ...] = ()
 
     @classmethod
     def from_model(cls, model: RobotModel) -> Chain:
@@ -56,14 +60,21 @@ class Chain:
         axes = np.zeros((nj, 3))
         prismatic = [False] * nj
         q_index = [-1] * nj
+        scale, offset = [1.0] * nj, [0.0] * nj
+        mimics = {j.name: j.mimic for j in model.urdf.joints if j.mimic is not None}
         rot[0] = np.eye(3)
         for j in range(1, nj):
             placement = pm.jointPlacements[j]
             rot[j], trans[j] = placement.rotation, placement.translation
             jmodel = pm.joints[j]
             jdata = jmodel.createData()
-            jmodel.calc(jdata, pin.neutral(pm)[jmodel.idx_q: jmodel.idx_q + jmodel.nq])
-            S = np.asarray(jdata.S).reshape(6, -1)[:, 0]   # motion subspace: [linear; angular]
+            if jmodel.nv == 0:           # a mimic joint: S = multiplier * its own axis
+                _, scale[j], offset[j] = mimics[pm.names[j]]
+                jmodel.calc(jdata, pin.neutral(pm))
+                S = np.asarray(jdata.S).reshape(6, -1)[:, 0] / scale[j]
+            else:
+                jmodel.calc(jdata, pin.neutral(pm)[jmodel.idx_q: jmodel.idx_q + jmodel.nq])
+                S = np.asarray(jdata.S).reshape(6, -1)[:, 0]   # motion subspace: [lin; ang]
             if np.linalg.norm(S[3:]) > 0.5:
                 axes[j] = S[3:] / np.linalg.norm(S[3:])
             else:
@@ -72,7 +83,7 @@ class Chain:
         for arr in (rot, trans, axes):
             arr.setflags(write=False)
         return cls(tuple(int(p) for p in pm.parents), rot, trans, axes, tuple(prismatic),
-                   tuple(q_index))
+                   tuple(q_index), tuple(scale), tuple(offset))
 
     def __post_init__(self) -> None:
         # per joint: placement rotation is the identity; axis index k if the axis is +-e_k
@@ -81,6 +92,16 @@ class Chain:
                         for a in self.axes)
         object.__setattr__(self, "_identity", identity)
         object.__setattr__(self, "_aligned", aligned)
+        n = len(self.parents)
+        object.__setattr__(self, "_scale", self.scale or (1.0,) * n)
+        object.__setattr__(self, "_offset", self.offset or (0.0,) * n)
+
+    def _value(self, q: np.ndarray, j: int) -> np.ndarray:
+        """Joint j's value (N,) for configurations q (N, nv) (mimic joints follow)."""
+        qj = q[:, self.q_index[j]]
+        if self._scale[j] != 1.0 or self._offset[j] != 0.0:
+            qj = self._scale[j] * qj + self._offset[j]
+        return qj
 
     @property
     def njoints(self) -> int:
@@ -111,7 +132,7 @@ class Chain:
             # joint frame before its own motion; most URDF placements have no rotation
             Rj = Rp if self._identity[j] else _times(Rp, self.rotations[j])
             pj = p[:, parent] + _times(Rp, self.translations[j])
-            qj = q[:, self.q_index[j]]
+            qj = self._value(q, j)
             axis = self.axes[j]
             if self.prismatic[j]:
                 pj += _times(Rj, axis) * qj[:, None]
@@ -157,7 +178,7 @@ class Chain:
             for l_, t in enumerate(self.translations[j]):
                 if t != 0.0:
                     origin += t * parent[l_]
-            qj = q[:, self.q_index[j]]
+            qj = self._value(q, j)
             axis = self.axes[j]
             if self.prismatic[j]:
                 out[j, :3] = base
@@ -201,7 +222,7 @@ class Chain:
         while k > 0:
             axis = _times(R[:, k], self.axes[k])
             column = axis if self.prismatic[k] else np.cross(axis, point - p[:, k])
-            J[:, :, self.q_index[k]] = column
+            J[:, :, self.q_index[k]] += self._scale[k] * column
             k = self.parents[k]
         return J
 

@@ -30,11 +30,13 @@ class Report:
     device: str
     urdf: str
     errors: dict[str, float] = field(default_factory=dict)
-    notes: dict[str, int] = field(default_factory=dict)
+    notes: dict[str, int | str] = field(default_factory=dict)
+    #: the bound of this report's figures
+    tolerance: float = TOLERANCE
 
     @property
     def failed(self) -> list[str]:
-        return [k for k, v in self.errors.items() if not (v < TOLERANCE)]
+        return [k for k, v in self.errors.items() if not (v < self.tolerance)]
 
     @property
     def ok(self) -> bool:

@@ -27,7 +27,7 @@ BAD = {
     "contains no <link>": "<robot name='r'/>",
     "is defined twice": robot('<link name="a"/>' + joint()),
     "has type 'floating'": robot(joint("floating", extra="")),
-    "is a mimic joint": robot(joint(extra=LIMIT + '<mimic joint="x"/>')),
+    "which is not a movable joint": robot(joint(extra=LIMIT + '<mimic joint="x"/>')),
     "has no <child": robot('<joint name="j" type="fixed"><parent link="a"/></joint>'),
     "which is not defined": robot(joint(child="c")),
     "has no <limit>": robot(joint(extra="")),
