@@ -16,7 +16,7 @@ from modelctl.errors import ModelctlError
 from modelctl.seams import DeviceError
 
 #: Modules of this package that each add one or more sub-commands.
-COMMANDS: tuple[str, ...] = ("validate", "kin", "guard", "verify_spheres", "sim_arm")
+COMMANDS: tuple[str, ...] = ("validate", "kin", "guard", "verify_spheres", "spheres", "sim_arm")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -12,6 +12,7 @@ import numpy as np
 from modelctl.config import RobotConfig, load_config
 from modelctl.model import RobotModel
 from modelctl.resources import shipped_urdf
+from modelctl.urdf import read_urdf
 
 
 def positive_int(text: str) -> int:
@@ -52,6 +53,7 @@ def load_arm(args: argparse.Namespace, default_name: str, required: bool = False
     """The model of ``--urdf`` (or the shipped one) and its configuration ([model] lock)."""
     path = getattr(args, flag)
     urdf = path if path is not None else shipped_urdf(default_name)
+    read_urdf(urdf)                  # a missing or broken URDF is named before its .toml
     cfg = load_config(urdf, required=required)
     model = RobotModel.from_urdf(urdf, getattr(args, "package_dir", ()), cfg.model.lock)
     return model, cfg

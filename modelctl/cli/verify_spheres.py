@@ -13,6 +13,7 @@ import argparse
 import math
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,7 @@ from modelctl.resources import ARM_URDF, shipped_urdf
 from modelctl.safety.enclosure import TOLERANCE, Enclosure, check_enclosure, worst_by_link
 from modelctl.safety.spheres import SphereModel
 from modelctl.safety.verify import Verification, verify
+from modelctl.urdf import read_urdf
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -38,15 +40,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
-def load(urdf: Path) -> tuple[RobotModel, SphereModel]:
+def load(urdf: Path, package_dirs: Sequence[Path] = ()) -> tuple[RobotModel, SphereModel]:
     """The model and its sphere model, or one-line errors (missing file or section)."""
-    model = RobotModel.from_urdf(urdf)
+    read_urdf(urdf)                  # a missing or broken URDF is named before its .toml
     cfg = load_config(urdf, required=True)
+    model = RobotModel.from_urdf(urdf, package_dirs, cfg.model.lock)
     settings = cfg.safety.self_collision if cfg.safety is not None else None
     if settings is None:
         raise ConfigError(f"{cfg.path}: has no [self_collision] section, so there is no "
-                          "sphere model to verify; declare one as in the shipped "
-                          "schunk_5dof.toml")
+                          "sphere model to verify; run 'modelctl spheres fit --urdf "
+                          f"{urdf}' to fit one")
     return model, SphereModel.from_settings(model, settings, cfg.path)
 
 
@@ -73,7 +76,7 @@ def _failures(enclosure: tuple[Enclosure, ...], v: Verification) -> list[str]:
                        f"{e.link} (slack {_mm(e.slack)}, proven bound {_mm(e.bound)}); give "
                        "[self_collision] a clearance > 0")
         elif e.status == "not certifiable":
-            out.append(f"{e.name} is a mesh: its enclosure is not certifiable here")
+            out.append(f"{e.name}: its kind of geometry is not certifiable here")
         else:
             out.append(f"{e.name} {e.status}")
     if v.worst is not None:
@@ -138,7 +141,7 @@ def _print_text(urdf: Path, args: argparse.Namespace, spheres: SphereModel,
 def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     urdf = args.urdf if args.urdf is not None else shipped_urdf(ARM_URDF)
-    model, spheres = load(urdf)
+    model, spheres = load(urdf, args.package_dir)
     enclosure = check_enclosure(model, spheres)
     t_enclosure = time.perf_counter() - t0
     Q = model.sample(np.random.default_rng(args.seed), args.samples)

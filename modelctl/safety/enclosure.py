@@ -23,8 +23,9 @@ the shallowest point lies: -0.002 means 2 mm inside a sphere), ``bound`` = a pro
 bound on f over the whole solid (``bound <= 0`` is the certificate), the number of cubes
 evaluated, and, when ``slack > 0``, that point as a counter-example (a point of the
 solid more than 1 nm outside every sphere). Points are in the frame of the primitive's parent joint,
-i.e. the frame of the link the primitive belongs to. Meshes are reported as not
-certifiable.
+i.e. the frame of the link the primitive belongs to. Meshes are certified on their surface
+(every vertex and every point of every face inside the union) by
+:func:`certify_triangles`.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ import numpy as np
 from modelctl.model import RobotModel
 from modelctl.safety.geometry import Primitive, primitives
 from modelctl.safety.spheres import SphereModel
+from modelctl.safety.surfaces import surfaces
 
 #: settle a cube when it cannot raise the worst slack by more than this (m)
 TOLERANCE = 2e-5
@@ -175,16 +177,78 @@ def certify(prim: Primitive, centres: np.ndarray, radii: np.ndarray,
                      bound, evaluated, example)
 
 
+def certify_triangles(name: str, link: str, kind: str, triangles: np.ndarray,
+                      centres: np.ndarray, radii: np.ndarray, tolerance: float = TOLERANCE,
+                      min_size: float = MIN_SIZE) -> Enclosure:
+    """Certify that every point of the triangles (T, 3, 3) lies inside the spheres.
+
+    The surface counterpart of :func:`certify` (for meshes: their vertices and the faces
+    between them). On a triangle with centroid g and vertices v_i, every point lies within
+    rho = max |v_i - g| of g, so f <= f(g) + rho there (f is 1-Lipschitz); a triangle is
+    certified when that bound is <= 0, a counter-example is a vertex with f > 0, and the
+    others are split into four at their edge midpoints, down to ``min_size``.
+    """
+    centres = np.asarray(centres, dtype=float).reshape(-1, 3)
+    radii = np.asarray(radii, dtype=float)
+    if centres.shape[0] == 0:
+        return Enclosure(name, link, kind, "no spheres", 0, math.inf, math.inf, 0)
+    tris = np.asarray(triangles, dtype=float)
+    f_vertices = depth_function(tris.reshape(-1, 3), centres, radii)
+    k = int(np.argmax(f_vertices))
+    best, best_point = float(f_vertices[k]), tris.reshape(-1, 3)[k]
+    settled_bound = open_bound = -math.inf
+    evaluated = 0
+    while tris.shape[0]:
+        evaluated += tris.shape[0]
+        g = tris.mean(axis=1)
+        rho = np.sqrt(((tris - g[:, None, :]) ** 2).sum(axis=2)).max(axis=1)
+        f_g = depth_function(g, centres, radii)
+        j = int(np.argmax(f_g))
+        if f_g[j] > best:
+            best, best_point = float(f_g[j]), g[j]
+        upper = f_g + rho
+        settled = (upper <= best + tolerance) & ((upper <= 0.0) | (best > OUTSIDE))
+        if settled.any():
+            settled_bound = max(settled_bound, float(upper[settled].max()))
+        tris, upper = tris[~settled], upper[~settled]
+        if not tris.shape[0]:
+            break
+        if float(rho[~settled].max()) < min_size or 4 * tris.shape[0] > MAX_OPEN:
+            open_bound = float(upper.max())
+            break
+        a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
+        ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
+        tris = np.concatenate([np.stack(x, axis=1) for x in
+                               ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
+    bound = max(best, settled_bound, open_bound)
+    if best > OUTSIDE:
+        status = "not enclosed"
+        example: tuple[float, float, float] | None = tuple(float(v) for v in best_point)  # type: ignore[assignment]
+    else:
+        status = "enclosed" if bound <= 0.0 else "uncertain"
+        example = None
+    return Enclosure(name, link, kind, status, int(centres.shape[0]), best, bound, evaluated,
+                     example)
+
+
 def check_enclosure(model: RobotModel, spheres: SphereModel, tolerance: float = TOLERANCE,
                     min_size: float = MIN_SIZE) -> tuple[Enclosure, ...]:
     """The certificate of every collision geometry of ``model`` against its body's spheres."""
     prims = {p.index: p for p in primitives(model)}
+    meshes = {s.index: s for s in surfaces(model) if s.kind == "mesh"}
     out = []
     for k, obj in enumerate(model.geometry.geometryObjects):
         prim = prims.get(k)
         if prim is None:
-            out.append(Enclosure(obj.name, obj.name.split("/", 1)[0], "mesh",
-                                 "not certifiable", 0, math.nan, math.nan, 0))
+            surf = meshes.get(k)
+            if surf is None:
+                out.append(Enclosure(obj.name, obj.name.split("/", 1)[0], "other",
+                                     "not certifiable", 0, math.nan, math.nan, 0))
+                continue
+            mine = spheres.joints == surf.joint
+            out.append(certify_triangles(surf.name, surf.link, "mesh", surf.triangles,
+                                         spheres.local[mine], spheres.radii[mine], tolerance,
+                                         min_size))
             continue
         mine = spheres.joints == prim.joint
         out.append(certify(prim, spheres.local[mine], spheres.radii[mine], tolerance,

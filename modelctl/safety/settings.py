@@ -62,6 +62,8 @@ class SphereSpec:
     centres: tuple[tuple[float, float, float], ...] = ()
     #: sphere radius (m); with ``single`` it may be omitted and is then computed
     radius: float | None = None
+    #: with explicit centres: one radius per centre instead of ``radius`` (fitted models)
+    radii: tuple[float, ...] = ()
     #: one sphere around the whole geometry (the thesis's tool box)
     single: bool = False
     #: name used in messages and codes (default: the geometry name)
@@ -132,6 +134,8 @@ def _sphere(path: Path, k: int, data: dict[str, Any]) -> SphereSpec:
     t.used.add("centres")
     radius = t.number("radius", positive=True) if "radius" in t.data else None
     t.used.add("radius")
+    radii_raw = t.data.get("radii")
+    t.used.add("radii")
     single = t.boolean("single", False)
     name = t.string("name") or geometry or link or f"spheres{k + 1}"
     t.done()
@@ -140,6 +144,7 @@ def _sphere(path: Path, k: int, data: dict[str, Any]) -> SphereSpec:
         raise ConfigError(f"{where} needs either geometry = \"link/name\" (a URDF collision "
                           "element to cover) or link = \"...\" with centres = [[x, y, z], ...]")
     centres: tuple[tuple[float, float, float], ...] = ()
+    radii: tuple[float, ...] = ()
     if link is not None:
         ok = (isinstance(centres_raw, list) and centres_raw
               and all(isinstance(c, list) and len(c) == 3
@@ -148,16 +153,25 @@ def _sphere(path: Path, k: int, data: dict[str, Any]) -> SphereSpec:
         if not ok:
             raise ConfigError(f"{where}: centres must be a non-empty list of [x, y, z] in m")
         centres = tuple((float(c[0]), float(c[1]), float(c[2])) for c in centres_raw)
-        if radius is None:
-            raise ConfigError(f"{where}: explicit centres need radius = <m>")
+        if radii_raw is not None:
+            if radius is not None:
+                raise ConfigError(f"{where}: give radius = <m> or radii = [...], not both")
+            if (not isinstance(radii_raw, list) or len(radii_raw) != len(centres)
+                    or not all(isinstance(r, int | float) and not isinstance(r, bool)
+                               and r > 0 for r in radii_raw)):
+                raise ConfigError(f"{where}: radii must be {len(centres)} positive numbers "
+                                  "(m), one per centre")
+            radii = tuple(float(r) for r in radii_raw)
+        elif radius is None:
+            raise ConfigError(f"{where}: explicit centres need radius = <m> (or radii)")
         if single:
             raise ConfigError(f"{where}: single = true goes with geometry, not centres")
-    elif centres_raw is not None:
-        raise ConfigError(f"{where}: centres go with link, not with geometry")
+    elif centres_raw is not None or radii_raw is not None:
+        raise ConfigError(f"{where}: centres and radii go with link, not with geometry")
     if geometry is not None and radius is None and not single:
         raise ConfigError(f"{where}: give radius = <m> (or single = true for one sphere)")
     return SphereSpec(geometry=geometry, link=link, centres=centres, radius=radius,
-                      single=single, name=name)
+                      radii=radii, single=single, name=name)
 
 
 def _self_collision(path: Path, data: object) -> SelfCollisionSettings:

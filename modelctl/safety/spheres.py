@@ -91,13 +91,22 @@ class SphereModel:
                                         where)
                 link, joint = prim.link, prim.joint
             else:
-                assert spec.link is not None and spec.radius is not None
+                assert spec.link is not None and (spec.radius is not None or spec.radii)
                 if spec.link not in joint_of_link:
-                    raise ConfigError(f"{where}: {model.urdf.path} has no link '{spec.link}'")
+                    raise ConfigError(f"{where}: {model.urdf.path} has no link '{spec.link}'; "
+                                      "correct the link name (or re-run modelctl spheres fit)")
                 link, joint = spec.link, joint_of_link[spec.link]
-                centres, radius = np.array(spec.centres, dtype=float), spec.radius
+                # centres are given in the link's frame; a link merged into its parent's
+                # body by a fixed joint sits at a placement in the joint frame
+                frame = model.pin.frames[model.pin.getFrameId(spec.link)]
+                M = frame.placement if int(frame.parentJoint) == joint else None
+                centres = np.array(spec.centres, dtype=float)
+                if M is not None:
+                    centres = centres @ np.array(M.rotation).T + np.array(M.translation)
+                radius = spec.radius if spec.radius is not None else 0.0
+            per = spec.radii if spec.link is not None and spec.radii else None
             for i, c in enumerate(centres):
-                rows.append((f"{spec.name}[{i}]", link, joint, c, radius))
+                rows.append((f"{spec.name}[{i}]", link, joint, c, per[i] if per else radius))
         rows.sort(key=lambda r: r[2])  # group by joint for contiguous slices (stable)
         joints = np.array([r[2] for r in rows], dtype=int)
         bodies = body_names(model)

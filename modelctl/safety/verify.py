@@ -335,7 +335,8 @@ def crosscheck(model: RobotModel, exact: ExactGeometry, Q: np.ndarray, R: np.nda
         collision_disagreements=int(np.count_nonzero(coal_hit != fcl_hit)),
         penetration_max_diff=float(np.abs(diff[both]).max()) if both.any() else None,
         separation_diff=_stats(np.abs(diff[apart])),
-        min_distance_diff=_stats(np.abs(fcl_d.min(axis=1) - coal_d.min(axis=1))),
+        min_distance_diff=(_stats(np.abs(fcl_d.min(axis=1) - coal_d.min(axis=1)))
+                           if sel.size else _stats(np.zeros(0))),
         fcl_closer=int(np.count_nonzero(apart & (diff < -AGREE))),
         fcl_farther=int(np.count_nonzero(farther)), coal_witnessed=witnessed)
 

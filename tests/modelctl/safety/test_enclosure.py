@@ -22,7 +22,8 @@ from modelctl.safety.enclosure import (
 from modelctl.safety.geometry import Primitive, primitives
 from modelctl.safety.spheres import SphereModel
 
-J1_ENTRY = 'geometry = "base_link/j1_module"\nradius = 0.065'
+# the J1 module's flat-top cover (issue 10, part 4; was radius 0.065 by eq. 8.1)
+J1_ENTRY = 'link = "base_link"\ncentres = [[0.0, 0.0, 0.011], [0.0, 0.0, 0.0922]]\nradii = [0.0600, 0.0901]'
 J1_SHRUNK = ('link = "base_link"\ncentres = [[0.0, 0.0, 0.0289], [0.0, 0.0, 0.08], '
              '[0.0, 0.0, 0.1311]]\nradius = 0.030')
 
@@ -67,7 +68,11 @@ def test_shipped_model_encloses_every_primitive(shipped):
         assert r.slack >= -0.01
     slack = worst_by_link(results)
     assert set(slack) == {"base_link", "link1", "link2", "link3", "link4", "link5"}
-    assert all(s == pytest.approx(-clearance, abs=2e-5) for s in slack.values())
+    # eq. 8.1 covers are exactly `clearance` deep at their rims; the J1 module's explicit
+    # flat-top cover (issue 10, part 4) lies deeper (its centres are rounded to 0.1 mm)
+    assert all(s == pytest.approx(-clearance, abs=2e-5)
+               for link, s in slack.items() if link != "base_link")
+    assert -clearance - 0.001 <= slack["base_link"] <= -clearance
 
 
 @pytest.mark.parametrize("kind, size", [("box", (0.05, 0.02, 0.01)),

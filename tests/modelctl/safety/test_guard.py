@@ -13,7 +13,9 @@ from modelctl.safety.verdict import Status
 DT = 0.01
 SAFE = np.array([0.2, -0.6, 0.6, 0.3, 0.1])
 NEAR_TABLE = schunk.ik([0.40, 0.0, 0.10], 1.2)      # cutter tip about 2 cm above z_min
-NEAR_BASE = np.array([0.127, 0.40, -0.718, 0.585, -0.644])  # link2 close to the J1 module
+# link2 close to the J1 module; q2 was 0.40 before the J1 module's flat-top cover (issue 10,
+# part 4) let link 2 come 0.09 rad closer
+NEAR_BASE = np.array([0.127, 0.49, -0.718, 0.585, -0.644])
 
 
 def test_safe_small_step_is_accepted(guard):

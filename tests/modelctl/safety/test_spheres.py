@@ -35,7 +35,9 @@ def test_sphere_count_follows_eq_8_1(spheres):
     for name in spheres.names:
         group = name.rsplit("[", 1)[0]
         counts[group] = counts.get(group, 0) + 1
-    assert counts["base_link/j1_module"] == count(0.16, 0.056, 0.065) == 3
+    # the J1 module has an explicit flat-top cover (issue 10, part 4): two spheres
+    assert counts["base_link/j1_module"] == 2
+    assert counts["link1/j2_housing"] == count(0.163, 0.056, 0.062) == 4
     assert counts["link4/prl60"] == count(0.137, 0.040, 0.050) == 3
     assert counts["link5/cutter"] == count(0.112, math.hypot(0.015, 0.008), 0.024) == 5
     assert counts["link5/gripper_body"] == 1                   # the thesis's tool box
@@ -56,8 +58,8 @@ def test_margins_are_centre_distance_minus_radii_minus_buffer(arm, spheres):
     for dtype, tol in ((np.float64, 1e-12), (np.float32, 1e-6)):
         best, which = spheres.batch_min(chain, q, dtype)
         np.testing.assert_allclose(best, m.min(axis=1), atol=tol)
-        if dtype is np.float64:
-            np.testing.assert_array_equal(which, m.argmin(axis=1))
+        if dtype is np.float64:   # pairs of symmetric spheres tie: compare their margins
+            np.testing.assert_allclose(m[np.arange(len(q)), which], m.min(axis=1), atol=1e-12)
 
 
 def test_single_and_batch_evaluation_agree(arm, guard):
@@ -67,7 +69,8 @@ def test_single_and_batch_evaluation_agree(arm, guard):
     for n in range(len(q)):
         s = guard.state.evaluate(q[n], q[n], 0.01)
         assert s.pair_margins.min() == pytest.approx(best[n], abs=1e-12)
-        assert int(np.argmin(s.pair_margins)) == which[n]
+        # symmetric spheres (e.g. along a housing's axis) tie: the chosen pair is a minimum
+        assert s.pair_margins[which[n]] == pytest.approx(s.pair_margins.min(), abs=1e-12)
 
 
 def test_codes_name_the_body_pair(spheres):
@@ -88,4 +91,4 @@ def test_ignored_pairs_are_not_checked(arm, arm_config):
 
 
 def test_world_fixed_spheres_are_marked(spheres):
-    assert [spheres.links[i] for i in np.flatnonzero(~spheres.moving)] == ["base_link"] * 3
+    assert [spheres.links[i] for i in np.flatnonzero(~spheres.moving)] == ["base_link"] * 2

@@ -1,0 +1,176 @@
+"""``modelctl spheres fit``: a sphere model for any URDF, fitted, certified and written.
+
+Fits spheres to every collision element of the URDF (meshes and primitives,
+:mod:`modelctl.safety.fitting`), proposes the link pairs to ignore from sampled
+configurations (:mod:`modelctl.safety.acm`), certifies the enclosure
+(:mod:`modelctl.safety.enclosure`) and writes the ``[self_collision]`` section into the
+``.toml`` beside the URDF (created with a ``[model]`` and a ``[table]`` to check if
+missing; atomically). Exit 0 when the written model is certified, 1 when not, 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import tomllib
+
+import numpy as np
+
+from modelctl.cli._common import add_urdf_argument, load_arm, positive_int, print_json
+from modelctl.config import config_path_for
+from modelctl.model import RobotModel
+from modelctl.resources import ARM_URDF
+from modelctl.safety.acm import PairEvidence, classify, sample_collisions
+from modelctl.safety.enclosure import check_enclosure
+from modelctl.safety.fitting import SPACING, Fitter
+from modelctl.safety.refine import refine
+from modelctl.safety.settings import _self_collision
+from modelctl.safety.sphere_file import (
+    default_sections,
+    replace_self_collision,
+    self_collision_text,
+    write_atomically,
+)
+from modelctl.safety.spheres import SphereModel
+
+
+def _nonnegative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not np.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"{text} must be a finite number >= 0 (m)")
+    return value
+
+
+def _fraction(text: str) -> float:
+    value = _nonnegative(text)
+    if value > 1:
+        raise argparse.ArgumentTypeError(f"{text} must be a fraction between 0 and 1")
+    return value
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("spheres", help="fit a sphere model to the URDF's collision geometry",
+                       description=__doc__)
+    inner = p.add_subparsers(dest="spheres_command", metavar="ACTION")
+    inner.required = True
+    f = inner.add_parser("fit", help="fit, certify and write [self_collision]",
+                         description=__doc__)
+    add_urdf_argument(f, ARM_URDF)
+    f.add_argument("--clearance", type=_nonnegative, default=0.002, metavar="M",
+                   help="every point of the geometry lies this deep inside (m, default 0.002)")
+    f.add_argument("--buffer", type=_nonnegative, default=0.005, metavar="M",
+                   help="spheres collide closer than r_i + r_j + buffer (m, default 0.005)")
+    f.add_argument("--max-spheres", type=positive_int, default=64, metavar="N",
+                   help="sphere budget for the whole arm (default 64)")
+    f.add_argument("--samples", type=positive_int, default=10000, metavar="N",
+                   help="configurations for the ignore proposal and the false-alarm "
+                   "refinement (default 10000)")
+    f.add_argument("--false-alarms", type=_fraction, default=0.03, metavar="F",
+                   help="split spheres of the worst pairs until at most this fraction of the "
+                   "samples are false alarms, within the budget (default 0.03)")
+    f.add_argument("--unresolvable", type=_fraction, default=0.5, metavar="F",
+                   help="ignore (with a warning) a link pair whose spheres overlap in at least "
+                   "this fraction of the samples where its geometry is apart (default 0.5)")
+    f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--dry-run", action="store_true", help="print the section, write nothing")
+    f.add_argument("--json", action="store_true", help="print one JSON object")
+    f.set_defaults(run=run_fit)
+
+
+def _table_height(model: RobotModel, spheres: SphereModel) -> float:
+    """0, or just below the lowest sphere of the first moving body if that is lower."""
+    first = [k for k in range(spheres.size) if spheres.joints[k] == 1]
+    if not first:
+        return 0.0
+    ws = model.workspace()
+    from modelctl.model import forward
+    lows = []
+    for q in model.sample(np.random.default_rng(1), 64):
+        forward(model, ws, q)
+        M = ws.data.oMi[1]
+        for k in first:
+            z = (np.array(M.rotation) @ spheres.local[k] + np.array(M.translation))[2]
+            lows.append(z - spheres.radii[k])
+    return float(min(0.0, round(min(lows) - 0.011, 3)))
+
+
+def run_fit(args: argparse.Namespace) -> int:
+    t0 = time.perf_counter()
+    model, _ = load_arm(args, ARM_URDF)
+    path = config_path_for(model.urdf.path)
+    fitter = Fitter(model, args.clearance)
+    t_fit = time.perf_counter() - t0
+    samples = sample_collisions(model, args.samples, args.seed)
+    evidence = list(classify(samples))
+    n = args.samples
+    ignore = tuple((e.a, e.b) for e in evidence if e.kind == "always")
+    judged = refine(model, fitter, samples, args.max_spheres, args.buffer, ignore,
+                    args.false_alarms)
+    # a pair whose spheres overlap in most samples where its geometry is apart would make
+    # the guard refuse most commands: the spheres cannot tell it apart, so it is ignored
+    blocked = {pair for pair, frac in judged.own_false.items() if frac >= args.unresolvable}
+    unprotected = []
+    for k, e in enumerate(evidence):
+        if (e.a, e.b) in blocked:
+            if e.kind == "sometimes":
+                unprotected.append(e)
+            evidence[k] = PairEvidence(e.a, e.b, "spheres", e.collisions, e.samples)
+    if blocked:
+        ignore = (*ignore, *sorted(blocked))
+        judged = refine(model, fitter, samples, args.max_spheres, args.buffer, ignore,
+                        args.false_alarms)
+    t_total_fit = time.perf_counter() - t0
+    note = (f"(clearance {args.clearance} m, budget {args.max_spheres}, spacing {SPACING} m, "
+            f"{n} samples, seed {args.seed}; false alarms on those samples "
+            f"{100 * judged.false_alarm_rate:.2f} %)")
+    text_section = self_collision_text(model, judged.fitted, evidence, args.clearance,
+                                       args.buffer, note)
+    raw = tomllib.loads(text_section)
+    spheres = SphereModel.from_settings(model, _self_collision(path, raw["self_collision"]),
+                                        path)
+    enclosure = check_enclosure(model, spheres)
+    certified = all(r.ok for r in enclosure)
+    if path.exists():
+        text = replace_self_collision(path.read_text(), text_section)
+    else:
+        text = default_sections(model, _table_height(model, spheres)) + text_section
+    elapsed = time.perf_counter() - t0
+    if not args.dry_run:
+        write_atomically(path, text)
+    summary = {"urdf": str(model.urdf.path), "toml": str(path), "written": not args.dry_run,
+               "spheres": spheres.size, "elements": len(judged.fitted),
+               "checked_sphere_pairs": len(spheres.pair_i),
+               "refinement_rounds": judged.rounds,
+               "false_alarm_rate_on_fit_samples": judged.false_alarm_rate,
+               "ignored_always": [[e.a, e.b] for e in evidence if e.kind == "always"],
+               "ignored_unresolvable": [[e.a, e.b] for e in evidence if e.kind == "spheres"],
+               "unprotected": [[e.a, e.b, e.collisions] for e in unprotected],
+               "never_in_samples": [[e.a, e.b] for e in evidence if e.kind == "never"],
+               "enclosure_certified": certified,
+               "worst_slack_m": max(r.slack for r in enclosure),
+               "time_s": {"candidates": t_fit, "fit": t_total_fit, "total": elapsed}}
+    if args.json:
+        print_json(summary)
+    else:
+        if args.dry_run:
+            print(text_section, end="")
+        print(f"{model.urdf.path}: {spheres.size} spheres on {len(judged.fitted)} collision "
+              f"elements, {len(spheres.pair_i)} sphere pairs checked")
+        print(f"false alarms on the {n} fitting samples: {100 * judged.false_alarm_rate:.2f} % "
+              f"(target {100 * args.false_alarms:g} %, {judged.rounds} refinement rounds)")
+        print(f"ignored pairs: {len(summary['ignored_always'])} always in collision, "
+              f"{len(summary['ignored_unresolvable'])} the spheres cannot tell apart; "
+              f"{len(summary['never_in_samples'])} never in collision (kept, listed commented)")
+        for e in unprotected:
+            print(f"WARNING: {e.a} - {e.b} ignored: their spheres overlap in most samples "
+                  f"where the geometry is apart, and their geometry collides in {e.collisions} "
+                  f"of {e.samples}; the guard does NOT protect this pair (raise --max-spheres "
+                  "or lower --clearance/--buffer)")
+        print(f"enclosure {'certified' if certified else 'NOT certified'}; shallowest point "
+              f"{-summary['worst_slack_m'] * 1000:.2f} mm inside (worst element)")
+        print(f"time: fit {t_total_fit:.1f} s, total {elapsed:.1f} s"
+              + ("" if args.dry_run else f"; written to {path}"))
+    return 0 if certified else 1
