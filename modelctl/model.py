@@ -135,6 +135,22 @@ class RobotModel:
                    _readonly(model.velocityLimit), _readonly(model.effortLimit),
                    tuple(q_index), tuple(unbounded), locked)
 
+    @property
+    def velocity_map(self) -> np.ndarray | None:
+        """(nvExtended, nv): Pinocchio's Jacobian columns of a model with mimic joints (one
+        per joint, mimic joints included) times this give the columns per joint of ``q``
+        (a mimic joint's column adds ``multiplier`` times to its leader's); None without
+        mimic joints."""
+        nv_ext = int(getattr(self.pin, "nvExtended", self.pin.nv))
+        if nv_ext == self.pin.nv:
+            return None
+        mult = {j.name: j.mimic[1] for j in self.urdf.joints if j.mimic is not None}
+        G = np.zeros((nv_ext, self.pin.nv))
+        for j in range(1, self.pin.njoints):
+            jm = self.pin.joints[j]
+            G[jm.idx_vExtended, jm.idx_v] += mult.get(self.pin.names[j], 1.0)
+        return G
+
     def end_link(self) -> str:
         """The last link of the chain: the leaf link behind the most joints of ``q``.
 

@@ -13,10 +13,8 @@ import argparse
 
 import numpy as np
 
-from modelctl.cli._common import add_urdf_argument, finite_float, print_json
-from modelctl.config import load_config
-from modelctl.model import RobotModel
-from modelctl.resources import ARM_URDF, shipped_urdf
+from modelctl.cli._common import add_urdf_argument, finite_float, load_arm, print_json
+from modelctl.resources import ARM_URDF
 from modelctl.safety.guard import SafetyGuard
 
 
@@ -38,9 +36,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    urdf = args.urdf if args.urdf is not None else shipped_urdf(ARM_URDF)
-    model = RobotModel.from_urdf(urdf)
-    guard = SafetyGuard.from_config(model, load_config(urdf), qp=args.qp, solver=args.solver)
+    # the guard needs the table and the sphere model of the .toml beside the URDF
+    # (`modelctl spheres fit` writes one for a URDF that has none)
+    model, cfg = load_arm(args, ARM_URDF, required=True)
+    guard = SafetyGuard.from_config(model, cfg, qp=args.qp, solver=args.solver)
     q = model.check_q(args.q, "--q")
     q_from = model.check_q(args.q_from, "--from") if args.q_from is not None else q
     out, verdict = guard.filter(q_from, q, args.dt)

@@ -69,6 +69,15 @@ class SafetyState:
                 if sj > 0:
                     self._moves[row, model.pin.joints[sj].idx_v] = 1.0
         self.point_jacobians = np.zeros((len(local), 3, nv))
+        self._velocity_map = model.velocity_map
+        if self._velocity_map is not None:
+            ext = self._velocity_map.shape[0]
+            self._ext = np.zeros((len(local), 3, ext))
+            self._moves = np.zeros((k, ext))
+            for row, j in enumerate(self.point_joints):
+                for sj in model.pin.supports[int(j)]:
+                    if sj > 0:
+                        self._moves[row, model.pin.joints[sj].idx_vExtended] = 1.0
         self.sphere_jacobians = self.point_jacobians[: self.n_spheres]
         self.table_jacobians = self.point_jacobians[self.n_spheres:]
 
@@ -107,9 +116,13 @@ class SafetyState:
         J = pin.computeJointJacobians(self.model.pin, self.ws.data,
                                       self.model.to_pinocchio(self.q, self.ws.q_pin))
         v, w, c = J[:3], J[3:], self.points
-        out = self.point_jacobians
+        # with mimic joints Pinocchio gives one column per joint (mimic ones included): the
+        # point Jacobians are built in those columns, then mapped onto the columns of q
+        out = self.point_jacobians if self._velocity_map is None else self._ext
         out[:, 0] = v[0] + w[1] * c[:, 2, None] - w[2] * c[:, 1, None]
         out[:, 1] = v[1] + w[2] * c[:, 0, None] - w[0] * c[:, 2, None]
         out[:, 2] = v[2] + w[0] * c[:, 1, None] - w[1] * c[:, 0, None]
         out *= self._moves[:, None, :]
+        if self._velocity_map is not None:
+            np.matmul(out, self._velocity_map, out=self.point_jacobians)
         self._jacobians_ready = True
