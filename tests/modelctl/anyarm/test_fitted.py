@@ -7,6 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from modelctl.config import load_config
+from modelctl.model import forward
 from modelctl.safety.enclosure import check_enclosure
 from modelctl.safety.guard import SafetyGuard
 from modelctl.safety.surfaces import surfaces
@@ -17,7 +18,7 @@ VERIFY_SAMPLES = 600
 
 
 def test_fitted_model_is_certified_and_misses_nothing(fitted):
-    name, urdf, model, spheres = fitted
+    _, _, model, spheres = fitted
     enclosure = check_enclosure(model, spheres)
     assert all(e.ok for e in enclosure), [e for e in enclosure if not e.ok]
     assert {e.kind for e in enclosure} >= {"mesh"}
@@ -29,7 +30,7 @@ def test_fitted_model_is_certified_and_misses_nothing(fitted):
 
 
 def test_fitted_toml_is_readable_and_editable(fitted):
-    name, urdf, model, spheres = fitted
+    _, urdf, model, spheres = fitted
     text = urdf.with_suffix(".toml").read_text()
     assert "[self_collision]" in text and "CHECK" in text and "samples" in text
     cfg = load_config(urdf, required=True)
@@ -49,8 +50,6 @@ class Judge:
         return bool(self.exact.collides(q[None, :])[0])
 
     def lowest(self, q: np.ndarray) -> float:
-        from modelctl.model import forward
-
         forward(self.model, self.ws, q)
         low = np.inf
         for s in self.surfaces:

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from modelctl.cli import main
+from modelctl.config import load_config
 from modelctl.errors import ConfigError, URDFError
 from modelctl.kinematics.chain import Chain
 from modelctl.model import RobotModel, forward
@@ -42,7 +43,7 @@ def test_mimic_joint_follows_its_leader(share):
         assert np.linalg.norm(left - right) == pytest.approx(2 * opening, abs=1e-12)
     chain = Chain.from_model(panda)
     Q = panda.sample(np.random.default_rng(3), 20)
-    R, p = chain.forward(Q)
+    _, p = chain.forward(Q)
     for n, qn in enumerate(Q):
         forward(panda, ws, qn)
         for j in range(1, panda.pin.njoints):
@@ -92,7 +93,6 @@ def test_lock_names_an_unknown_joint(urdf_dir, tmp_path):
         RobotModel.from_urdf(tmp_path / "arm.urdf", lock={"joint9": 0.0})
     (tmp_path / "arm.toml").write_text("[model]\nlock = 3\n")
     with pytest.raises(ConfigError, match=r"\[model\] lock"):
-        from modelctl.config import load_config
         load_config(tmp_path / "arm.urdf")
 
 

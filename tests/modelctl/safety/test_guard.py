@@ -13,9 +13,10 @@ from modelctl.safety.verdict import Status
 DT = 0.01
 SAFE = np.array([0.2, -0.6, 0.6, 0.3, 0.1])
 NEAR_TABLE = schunk.ik([0.40, 0.0, 0.10], 1.2)      # cutter tip about 2 cm above z_min
-# link2 close to the J1 module; q2 was 0.40 before the J1 module's flat-top cover (issue 10,
-# part 4) let link 2 come 0.09 rad closer
-NEAR_BASE = np.array([0.127, 0.49, -0.718, 0.585, -0.644])
+# link2 close to the J1 module. It was [0.127, 0.40, -0.718, ...] before the tighter spheres
+# of issue 10, part 4 (J1 flat-top cover, eq. 8.1 stacks on the housings): link 2 now comes
+# 0.16 rad closer, and with q3 = -0.718 the cutter would reach the table first
+NEAR_BASE = np.array([0.127, 0.56, -1.0, 0.585, -0.644])
 
 
 def test_safe_small_step_is_accepted(guard):

@@ -37,7 +37,7 @@ def test_sphere_count_follows_eq_8_1(spheres):
         counts[group] = counts.get(group, 0) + 1
     # the J1 module has an explicit flat-top cover (issue 10, part 4): two spheres
     assert counts["base_link/j1_module"] == 2
-    assert counts["link1/j2_housing"] == count(0.163, 0.056, 0.062) == 4
+    assert counts["link1/j2_housing"] == count(0.163, 0.056, 0.060) == 6
     assert counts["link4/prl60"] == count(0.137, 0.040, 0.050) == 3
     assert counts["link5/cutter"] == count(0.112, math.hypot(0.015, 0.008), 0.024) == 5
     assert counts["link5/gripper_body"] == 1                   # the thesis's tool box
