@@ -16,9 +16,9 @@ from modelctl.errors import ModelctlError
 from modelctl.seams import DeviceError
 
 #: Modules of this package that each add one or more sub-commands.
-COMMANDS: tuple[str, ...] = ("validate", "kin", "guard", "verify_spheres", "sim_arm",
-                               "monitor", "strategies", "teleop", "arm", "stats", "study",
-                               "plot")
+COMMANDS: tuple[str, ...] = ("validate", "kin", "guard", "verify_spheres", "spheres",
+                               "sim_arm", "monitor", "strategies", "teleop", "arm", "stats",
+                               "study", "plot")
 
 
 class _Parser(argparse.ArgumentParser):

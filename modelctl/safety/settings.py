@@ -10,10 +10,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
-from modelctl.config import ModelSection, _Table
 from modelctl.errors import ConfigError
+from modelctl.tomltable import Table as _Table
+
+#: the sections this module reads
+SAFETY_SECTIONS = ("limits", "table", "self_collision", "guard")
+
+
+class ToolFrames(Protocol):
+    """What the table section needs of ``[model]`` (modelctl.config.ModelSection)."""
+
+    tool_frame: str | None
+    cutter_frame: str | None
 
 
 @dataclass(frozen=True)
@@ -52,6 +62,8 @@ class SphereSpec:
     centres: tuple[tuple[float, float, float], ...] = ()
     #: sphere radius (m); with ``single`` it may be omitted and is then computed
     radius: float | None = None
+    #: with explicit centres: one radius per centre instead of ``radius`` (fitted models)
+    radii: tuple[float, ...] = ()
     #: one sphere around the whole geometry (the thesis's tool box)
     single: bool = False
     #: name used in messages and codes (default: the geometry name)
@@ -105,9 +117,9 @@ def _limits(path: Path, data: object) -> LimitsSettings:
     return out
 
 
-def _table(path: Path, data: object, model: ModelSection) -> TableSettings:
+def _table(path: Path, data: object, model: ToolFrames) -> TableSettings:
     t = _Table(path, "table", data)
-    default_points = (model.tool_frame,) + ((model.cutter_frame,) if model.cutter_frame else ())
+    default_points = tuple(n for n in (model.tool_frame, model.cutter_frame) if n)
     points = t.strings("points") if "points" in t.data else default_points
     out = TableSettings(height=t.number_or("height", 0.0),
                         margin=t.number_or("margin", 0.01, minimum=0.0), points=points)
@@ -123,6 +135,8 @@ def _sphere(path: Path, k: int, data: dict[str, Any]) -> SphereSpec:
     t.used.add("centres")
     radius = t.number("radius", positive=True) if "radius" in t.data else None
     t.used.add("radius")
+    radii_raw = t.data.get("radii")
+    t.used.add("radii")
     single = t.boolean("single", False)
     name = t.string("name") or geometry or link or f"spheres{k + 1}"
     t.done()
@@ -131,6 +145,7 @@ def _sphere(path: Path, k: int, data: dict[str, Any]) -> SphereSpec:
         raise ConfigError(f"{where} needs either geometry = \"link/name\" (a URDF collision "
                           "element to cover) or link = \"...\" with centres = [[x, y, z], ...]")
     centres: tuple[tuple[float, float, float], ...] = ()
+    radii: tuple[float, ...] = ()
     if link is not None:
         ok = (isinstance(centres_raw, list) and centres_raw
               and all(isinstance(c, list) and len(c) == 3
@@ -139,16 +154,25 @@ def _sphere(path: Path, k: int, data: dict[str, Any]) -> SphereSpec:
         if not ok:
             raise ConfigError(f"{where}: centres must be a non-empty list of [x, y, z] in m")
         centres = tuple((float(c[0]), float(c[1]), float(c[2])) for c in centres_raw)
-        if radius is None:
-            raise ConfigError(f"{where}: explicit centres need radius = <m>")
+        if radii_raw is not None:
+            if radius is not None:
+                raise ConfigError(f"{where}: give radius = <m> or radii = [...], not both")
+            if (not isinstance(radii_raw, list) or len(radii_raw) != len(centres)
+                    or not all(isinstance(r, int | float) and not isinstance(r, bool)
+                               and r > 0 for r in radii_raw)):
+                raise ConfigError(f"{where}: radii must be {len(centres)} positive numbers "
+                                  "(m), one per centre")
+            radii = tuple(float(r) for r in radii_raw)
+        elif radius is None:
+            raise ConfigError(f"{where}: explicit centres need radius = <m> (or radii)")
         if single:
             raise ConfigError(f"{where}: single = true goes with geometry, not centres")
-    elif centres_raw is not None:
-        raise ConfigError(f"{where}: centres go with link, not with geometry")
+    elif centres_raw is not None or radii_raw is not None:
+        raise ConfigError(f"{where}: centres and radii go with link, not with geometry")
     if geometry is not None and radius is None and not single:
         raise ConfigError(f"{where}: give radius = <m> (or single = true for one sphere)")
     return SphereSpec(geometry=geometry, link=link, centres=centres, radius=radius,
-                      single=single, name=name)
+                      radii=radii, single=single, name=name)
 
 
 def _self_collision(path: Path, data: object) -> SelfCollisionSettings:
@@ -190,7 +214,7 @@ def _guard(path: Path, data: object) -> GuardSettings:
     return out
 
 
-def read_safety(path: Path, raw: dict[str, Any], model: ModelSection) -> SafetySettings:
+def read_safety(path: Path, raw: dict[str, Any], model: ToolFrames) -> SafetySettings:
     """The safety sections of one parsed configuration file (defaults where absent)."""
     return SafetySettings(
         path=path,

@@ -9,6 +9,7 @@ in another. All buffers are allocated once; :meth:`evaluate` writes into them.
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 from modelctl.kinematics.chain import Chain
 from modelctl.model import RobotModel, Workspace
@@ -60,6 +61,17 @@ class SafetyState:
         self.worst_pair = -1
         self._jacobians_ready = False
         self.point_jacobians = np.zeros((k, 3, nv))
+        # with mimic joints the point Jacobians come from Pinocchio (one column per joint,
+        # mimic ones included, mapped onto the columns of q); else from the compiled kernel
+        self._velocity_map = model.velocity_map
+        if self._velocity_map is not None:
+            ext = self._velocity_map.shape[0]
+            self._ext = np.zeros((k, 3, ext))
+            self._moves = np.zeros((k, ext))
+            for row, j in enumerate(self.point_joints):
+                for sj in model.pin.supports[int(j)]:
+                    if sj > 0:
+                        self._moves[row, model.pin.joints[sj].idx_vExtended] = 1.0
         self.sphere_jacobians = self.point_jacobians[: self.n_spheres]
         self.table_jacobians = self.point_jacobians[self.n_spheres:]
 
@@ -100,6 +112,20 @@ class SafetyState:
         """
         if self._jacobians_ready:
             return
-        kernels.point_jacobians(self._chain, self._points, self.placements, self.points,
-                                self.point_jacobians)
+        if self._velocity_map is None:
+            kernels.point_jacobians(self._chain, self._points, self.placements, self.points,
+                                    self.point_jacobians)
+            self._jacobians_ready = True
+            return
+        J = pin.computeJointJacobians(self.model.pin, self.ws.data,
+                                      self.model.to_pinocchio(self.q, self.ws.q_pin))
+        v, w, c = J[:3], J[3:], self.points
+        # with mimic joints Pinocchio gives one column per joint (mimic ones included): the
+        # point Jacobians are built in those columns, then mapped onto the columns of q
+        out = self._ext
+        out[:, 0] = v[0] + w[1] * c[:, 2, None] - w[2] * c[:, 1, None]
+        out[:, 1] = v[1] + w[2] * c[:, 0, None] - w[0] * c[:, 2, None]
+        out[:, 2] = v[2] + w[0] * c[:, 1, None] - w[1] * c[:, 0, None]
+        out *= self._moves[:, None, :]
+        np.matmul(out, self._velocity_map, out=self.point_jacobians)
         self._jacobians_ready = True
