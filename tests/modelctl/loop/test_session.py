@@ -7,11 +7,14 @@ counts no unsafe command. Each session takes 70-100 s of simulated time, 20-40 s
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import textwrap
 
 import pytest
 
+from hardware.jointmap import JointMap
+from hardware.powercube.sim import thesis_arm_specs
 from modelctl.loop.session import SessionOptions, build_session
 
 
@@ -20,9 +23,20 @@ def run(**kw):
         return s.run(), s
 
 
-@pytest.mark.parametrize("strategy", ["ppc", "bpsc"])
-def test_the_scripted_operator_cuts_the_three_wires(strategy, tmp_path):
-    summary, session = run(strategy=strategy, duration=400.0, run_dir=tmp_path)
+def reversed_joint_2() -> dict:
+    """Module 2 mounted the other way round (issue 13) and the map that says so."""
+    specs = thesis_arm_specs()
+    specs[1] = dataclasses.replace(specs[1], direction=-1)
+    return {"sim_specs": specs, "joint_map": JointMap([1, -1, 1, 1, 1])}
+
+
+# bpsc runs on an arm whose module 2 turns the other way (with the right joint map): the
+# guard, the strategy and the log see model joint values; only the Arm seam and the bus
+# monitor know the modules' (issue 13)
+@pytest.mark.parametrize(("strategy", "arm"), [("ppc", {}), ("bpsc", reversed_joint_2())],
+                         ids=["ppc", "bpsc-reversed-joint-2"])
+def test_the_scripted_operator_cuts_the_three_wires(strategy, arm, tmp_path):
+    summary, session = run(strategy=strategy, duration=400.0, run_dir=tmp_path, **arm)
     assert summary["halt"] is None, summary["halt"]
     assert summary["end"] == "task_finished"
     assert (summary["wires_cut"], summary["wrong_wires_cut"], summary["stations_lost"]) == \
