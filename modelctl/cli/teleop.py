@@ -6,6 +6,12 @@ simulated time. A progress line while it runs; at the end a summary table and a 
 folder (``runs/<date>-<strategy>-seed<N>/``: ``cycles.csv``, ``events.json``,
 ``summary.json``). Exit 0 when the session ended without a halt and without an unsafe
 command, 1 otherwise (the reason is printed), 2 on bad input.
+
+With ``--study FILE --participant ID`` the session is one trial of a study (thesis §9.1):
+at its end, time, wires cut, wrong wires, stations forfeited and safety interventions are
+appended to the study file as the participant's next trial (``modelctl stats FILE``
+summarises it). The file, the participant id and a duplicate trial are checked before
+anything moves; a session halted by a fault (or Ctrl-C) records nothing and says so.
 """
 
 from __future__ import annotations
@@ -53,6 +59,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-log", action="store_true", help="write no run folder")
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--study", type=Path, default=None, metavar="FILE",
+                   help="append this session as a trial to the study file FILE (created "
+                   "if missing; needs --participant)")
+    p.add_argument("--participant", default=None, metavar="ID",
+                   help="the participant of the trial (letters, digits, _ . -)")
     p.set_defaults(run=run)
 
 
@@ -144,13 +155,53 @@ def format_summary(s: dict[str, Any], run_dir: Path | None) -> str:
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
 
 
+def _study_order(args: argparse.Namespace) -> int | None:
+    """The trial's order when the session is a study trial (checked before it starts)."""
+    study = getattr(args, "study", None)
+    participant = getattr(args, "participant", None)
+    if study is None and participant is None:
+        return None
+    if study is None:
+        raise_bad("--participant needs --study FILE (the study file to record the trial in)")
+    if participant is None:
+        raise_bad("--study needs --participant ID (who ran the trial)")
+    from modelctl.experiment.study import next_order
+
+    return next_order(study, participant, args.strategy)
+
+
+def _record(args: argparse.Namespace, order: int, summary: dict[str, Any],
+            finished_at: float | None) -> str:
+    from modelctl.experiment.outcome import trial_from_summary
+    from modelctl.experiment.study import append_trial
+
+    seed = args.seed if args.master == "scripted" and args.arm == "sim" else None
+    trial = trial_from_summary(summary, participant=args.participant, strategy=args.strategy,
+                               order=order, finished_at=finished_at, seed=seed,
+                               notes=f"master={args.master}")
+    append_trial(args.study, trial)
+    return (f"recorded trial {order} of participant {args.participant} ({args.strategy}) in "
+            f"{args.study}: {trial.time_s:.1f} s, {trial.wires_cut} wires, "
+            f"{trial.stations_forfeited} forfeited")
+
+
 def run(args: argparse.Namespace) -> int:
     opts = _options(args)
+    order = _study_order(args)
     with build_session(opts) as session:
         progress = None
+        watchers: list[Any] = []
+        finish = None
+        if order is not None:
+            from modelctl.experiment.outcome import FinishWatch
+
+            finish = FinishWatch()
+            watchers.append(finish)
         if not args.quiet and not args.json:
             progress = Progress()
-            session.loop.p.watchers = (progress,)
+            watchers.append(progress)
+        if watchers:
+            session.loop.p.watchers = tuple(watchers)
         try:
             summary = session.run()
         finally:
@@ -164,7 +215,15 @@ def run(args: argparse.Namespace) -> int:
         print(format_summary(summary, session.run_dir))
     if summary["halt"] is not None:
         print(f"modelctl teleop: halted: {summary['halt']['message']}", file=sys.stderr)
+        if order is not None:
+            print(f"modelctl teleop: the trial is not recorded in {args.study} (a halted "
+                  "session measures the fault, not the participant); run it again",
+                  file=sys.stderr)
         return 1
+    if order is not None:
+        assert finish is not None
+        print(_record(args, order, summary, finish.finished_at),
+              file=sys.stderr if args.json else sys.stdout)
     if summary["unsafe_commands"]:
         return 1
     return 0

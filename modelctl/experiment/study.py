@@ -69,10 +69,7 @@ class Trial:
 
     def __post_init__(self) -> None:
         for name in ("participant", "strategy"):
-            value = getattr(self, name)
-            if not isinstance(value, str) or not _NAME.match(value):
-                raise StudyError(f"{name} {value!r} must be letters, digits, '_', '.' or '-' "
-                                 "(starting with a letter or digit)")
+            check_name(getattr(self, name), name)
         for name in ("order", *COUNT_FIELDS, "score", "seed"):     # numpy ints become int
             value = getattr(self, name)
             if _is_int(value):
@@ -132,6 +129,33 @@ def load_study(path: str | os.PathLike[str]) -> list[Trial]:
     except (OSError, UnicodeDecodeError) as exc:
         raise StudyError(f"cannot read study file {path}: {exc}") from None
     return parse_study(text, path)
+
+
+def check_name(value: object, what: str) -> str:
+    """A participant or strategy id as the study file allows it, else a StudyError."""
+    if not isinstance(value, str) or not _NAME.match(value):
+        raise StudyError(f"{what} {value!r} must be letters, digits, '_', '.' or '-' "
+                         "(starting with a letter or digit)")
+    return value
+
+
+def next_order(path: str | os.PathLike[str], participant: str, strategy: str) -> int:
+    """The order of the participant's next trial (1 for a new participant), checked before a
+    session starts: refused (StudyError) for a damaged file or a trial of this participant
+    and strategy that is already recorded."""
+    path = Path(path)
+    check_name(participant, "participant")
+    check_name(strategy, "strategy")
+    if not path.parent.is_dir():
+        raise StudyError(f"the folder of study file {path} does not exist: create it first")
+    trials = load_study(path) if path.exists() else []
+    mine = [t for t in trials if t.participant == participant]
+    for t in mine:
+        if t.strategy == strategy:
+            raise StudyError(f"duplicate trial: participant {participant!r} already has a "
+                             f"{strategy!r} trial in {path} (order {t.order}); choose another "
+                             "strategy or participant")
+    return max((t.order for t in mine), default=0) + 1
 
 
 def append_trial(path: str | os.PathLike[str], trial: Trial) -> None:

@@ -1,0 +1,117 @@
+"""``modelctl experiment``: a simulated study of thesis §9 on the simulated arm.
+
+N simulated participants (the scripted operator, each with its own reaction time, speed,
+aim error and noise: ``OperatorSkill().varied``) each run every strategy once, in a
+counterbalanced order (a cyclic Latin square: half start with each of two strategies),
+on the simulated PowerCube arm in simulated time. The trials (time, wires cut, wrong
+wires, stations forfeited, safety interventions; no score: none is invented) go to a
+study file, summarised with the statistics of ``modelctl stats``. ``--grid`` sweeps
+settings (docs/experiment.md). The same --seed gives the same study file whatever
+--workers or --ray. A progress bar on stderr. Exit 0; 1 if a trial halted (it is left out
+and named); 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from modelctl.cli._common import add_urdf_argument, finite_float, positive_int
+from modelctl.experiment.grid import parse_grid
+from modelctl.experiment.progress import ProgressBar, clock
+from modelctl.experiment.runner import run_trials
+from modelctl.experiment.simulate import TrialResult
+from modelctl.experiment.simulated import collect, plan, summary_text, write_outputs
+from modelctl.resources import ARM_URDF
+
+
+def _strategies(text: str) -> tuple[str, ...]:
+    names = tuple(s.strip() for s in text.split(",") if s.strip())
+    if not names:
+        raise argparse.ArgumentTypeError("give strategy names separated by commas, e.g. "
+                                         "ppc,bpsc")
+    return names
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("experiment", help="run a simulated study (thesis §9) on the "
+                       "simulated arm", description=__doc__)
+    p.add_argument("--participants", type=positive_int, default=10, metavar="N",
+                   help="simulated participants (default 10, as the thesis)")
+    p.add_argument("--strategies", type=_strategies, default=("ppc", "bpsc"), metavar="LIST",
+                   help="strategies each participant runs, e.g. ppc,bpsc,hybrid "
+                   "(default ppc,bpsc)")
+    p.add_argument("--seed", type=int, default=0, help="the study seed (default 0)")
+    p.add_argument("--workers", type=positive_int, default=1, metavar="N",
+                   help="local worker processes (default 1: in this process)")
+    p.add_argument("--ray", default=None, metavar="ADDRESS",
+                   help="run the trials on a Ray cluster (ADDRESS, e.g. HEAD:6379 or auto; "
+                   "'local' starts one here with --workers CPUs; extra: modelctl[ray])")
+    p.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2",
+                   help="sweep a setting (repeatable; the product of all is run): "
+                   "STRATEGY.PARAM, alpha, qp, rate, skill.FIELD, spread; e.g. "
+                   "'bpsc.max_speed=0.2,0.315' 'qp=on,off'")
+    p.add_argument("--duration", type=finite_float, default=600.0, metavar="S",
+                   help="time cap of one trial, s of simulated time (default 600)")
+    p.add_argument("--out", type=Path, default=None, metavar="FILE",
+                   help="the study file to write (default experiment-seed<S>.csv; with "
+                   "--grid one file per point and <stem>-grid.csv)")
+    add_urdf_argument(p, ARM_URDF)
+    p.add_argument("--scene", type=Path, default=None, metavar="PATH",
+                   help="scene file (default: <urdf stem>.scene.toml beside the URDF)")
+    p.add_argument("--runs", type=Path, default=None, metavar="DIR",
+                   help="also write each trial's run folder under DIR (default: none)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    strategies: tuple[str, ...] = args.strategies
+    points = parse_grid(args.grid, strategies)
+    out = args.out or Path(f"experiment-seed{args.seed}.csv")
+    if args.runs is not None and not args.runs.is_dir():
+        from modelctl.errors import InputError
+
+        raise InputError(f"--runs {args.runs}: the folder does not exist; create it first")
+    specs, files, index = plan(
+        args.participants, strategies, args.seed, points, args.duration, out,
+        urdf=str(args.urdf) if args.urdf else None,
+        scene=str(args.scene) if args.scene else None,
+        run_dir=str(args.runs) if args.runs else None)
+    where = (f"Ray ({args.ray})" if args.ray else f"{args.workers} worker process(es)"
+             if args.workers > 1 else "this process")
+    print(f"modelctl experiment: {len(specs)} trials ({args.participants} participants × "
+          f"{len(strategies)} strategies × {len(points)} grid point(s)), seed {args.seed}, "
+          f"on {where}", file=sys.stderr)
+    bar = ProgressBar(len(specs), enabled=not args.quiet)
+    t0 = time.perf_counter()
+
+    def done(r: TrialResult) -> None:
+        what = ("halted" if r.trial is None else
+                f"{r.trial.wires_cut} wires, {r.trial.time_s:.0f} s")
+        bar.advance(f"last: {r.spec.name}: {what}")
+
+    try:
+        results = run_trials(specs, workers=args.workers, ray=args.ray, on_result=done)
+    finally:
+        bar.close()
+    wall = time.perf_counter() - t0
+    outputs = collect(results, points, files)
+    write_outputs(outputs, index, strategies)
+    sim_s = sum(r.trial.time_s for r in results if r.trial is not None)
+    print(f"modelctl experiment: {len(results)} trials in {clock(wall)} "
+          f"({len(results) / wall:.3f} trials/s, {sim_s / wall:.1f} s of simulated time per "
+          "second)", file=sys.stderr)
+    halted = [r for r in results if r.trial is None]
+    for r in halted:
+        assert r.halt is not None
+        print(f"modelctl experiment: trial {r.spec.name} halted twice ({r.halt['cause']}: "
+              f"{r.halt['message']}); not recorded", file=sys.stderr)
+    print(summary_text(outputs, index, strategies), end="")
+    for o in outputs:
+        print(f"wrote {o.path}")
+    if index is not None:
+        print(f"wrote {index}")
+    return 1 if halted else 0
