@@ -22,7 +22,7 @@ Participants are named ``P01``, ``P02`` … (zero-padded, so names sort as numbe
 from __future__ import annotations
 
 import zlib
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np

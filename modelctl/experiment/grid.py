@@ -5,14 +5,17 @@ every combination (a *grid point*), with the same participants and the same tria
 at every point (common random numbers: the points differ only by the setting, so they are
 compared pairwise, participant by participant). Keys:
 
-| key | values | sets |
-|---|---|---|
-| ``STRATEGY.PARAM`` | numbers, or vectors ``a:b:c`` | a parameter of ``[strategy.STRATEGY]`` in the teleop settings, for that strategy's trials only (``bpsc.max_speed=0.2,0.315``, ``ppc.gains=1.5:-1:0:-1:-1,2:-1:0:-1:-1``) |
-| ``alpha`` | a number in (0, 1] or a vector ``a:b:c:d:e`` | the input smoothing α (eq. 7.2); one number replaces α of every joint that is smoothed (α < 1) in the settings, the others pass through |
-| ``qp`` | ``on``, ``off`` | the guard's projection of unsafe commands (off: unsafe commands are rejected) |
-| ``rate`` | Hz | the loop rate |
-| ``skill.FIELD`` | numbers | a field of the scripted operator's ``OperatorSkill`` before the per-participant variation (``skill.reaction_time=0.2,0.4``) |
-| ``spread`` | number ≥ 0 | the relative spread of the per-participant variation (default 0.2) |
+- ``STRATEGY.PARAM=V,...``: a parameter of ``[strategy.STRATEGY]`` in the teleop settings,
+  for that strategy's trials only; numbers, or vectors with ``:`` between components
+  (``bpsc.max_speed=0.2,0.315``, ``ppc.gains=1.5:-1:0:-1:-1,2:-1:0:-1:-1``);
+- ``alpha=V,...``: the input smoothing α (eq. 7.2), a number in (0, 1] that replaces α of
+  every joint smoothed in the settings (α < 1; the others pass through), or a vector
+  ``a:b:c:d:e`` (one per joint);
+- ``qp=on,off``: the guard's projection of unsafe commands (off: they are rejected);
+- ``rate=HZ,...``: the loop rate;
+- ``skill.FIELD=V,...``: a field of the scripted operator's ``OperatorSkill`` before the
+  per-participant variation (``skill.reaction_time=0.2,0.4``);
+- ``spread=V,...``: the relative spread of the per-participant variation (default 0.2).
 
 Values are separated by commas; a vector's components by colons. A key may be given once.
 Every value is checked when the study is planned (the strategy parameters by building the

@@ -17,7 +17,7 @@ studies of ``modelctl experiment``:
 - ``notes``: how the session ended (``end=task_finished`` …).
 
 A session halted by a fault (``summary["halt"]`` not null) measured the fault, not the
-participant: :func:`trial_from_summary` refuses it (:class:`HaltedTrial`) and the caller
+participant: :func:`trial_from_summary` refuses it (:class:`HaltedTrialError`) and the caller
 records nothing, so the participant can run the strategy again (docs/experiment.md).
 """
 
@@ -34,7 +34,7 @@ _NOT_INTERVENTIONS = ("accepted", "released")
 FINISHED_ENDS = ("task_finished", "operator_done")
 
 
-class HaltedTrial(ModelctlError):
+class HaltedTrialError(ModelctlError):
     """The session was halted (a fault, or Ctrl-C): its trial is not recorded."""
 
     def __init__(self, cause: str, message: str) -> None:
@@ -68,10 +68,10 @@ def safety_interventions(status_counts: dict[str, int]) -> int:
 def trial_from_summary(summary: dict[str, Any], *, participant: str, strategy: str,
                        order: int, finished_at: float | None, seed: int | None = None,
                        notes: str = "") -> Trial:
-    """The study-file trial of a session that ended without a halt (else HaltedTrial)."""
+    """The study-file trial of a session that ended without a halt (else HaltedTrialError)."""
     halt = summary.get("halt")
     if halt is not None:
-        raise HaltedTrial(str(halt.get("cause")), str(halt.get("message")))
+        raise HaltedTrialError(str(halt.get("cause")), str(halt.get("message")))
     end = summary.get("end") or "unknown"
     n_stations = len(summary.get("stations") or {})
     wires = int(summary["wires_cut"])

@@ -15,7 +15,7 @@ from typing import Any, TextIO
 
 def clock(seconds: float) -> str:
     """``1:05:09``, ``5:09`` or ``0:09``."""
-    s = int(round(seconds))
+    s = round(seconds)
     h, rest = divmod(s, 3600)
     m, s = divmod(rest, 60)
     return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"

@@ -64,10 +64,10 @@ def run_on_ray(specs: Sequence[TrialSpec], address: str,
                 try:
                     result = ray.get(ref)
                 except Exception as exc:
-                    from modelctl.experiment.runner import TrialFailed
+                    from modelctl.experiment.runner import TrialFailedError
 
                     text = str(exc).strip().splitlines()
-                    raise TrialFailed(f"trial {spec.name} failed on Ray: "
+                    raise TrialFailedError(f"trial {spec.name} failed on Ray: "
                                       f"{text[-1] if text else type(exc).__name__}") from None
                 results.append(result)
                 callback(result)

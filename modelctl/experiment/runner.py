@@ -26,7 +26,7 @@ from modelctl.experiment.simulate import TrialResult, TrialSpec, run_trial
 START_METHOD = "spawn"
 
 
-class TrialFailed(ModelctlError):
+class TrialFailedError(ModelctlError):
     """A trial raised an error (not a halt: a halt is a result)."""
 
 
@@ -52,7 +52,7 @@ def _checked(spec: TrialSpec, fn: Callable[[TrialSpec], TrialResult]) -> TrialRe
     try:
         return fn(spec)
     except (ModelctlError, OSError) as exc:
-        raise TrialFailed(f"trial {spec.name} failed: {exc}") from None
+        raise TrialFailedError(f"trial {spec.name} failed: {exc}") from None
 
 
 def _run_pool(specs: Sequence[TrialSpec], workers: int,
@@ -68,7 +68,7 @@ def _run_pool(specs: Sequence[TrialSpec], workers: int,
                 try:
                     result = future.result()
                 except Exception as exc:
-                    raise TrialFailed(f"trial {spec.name} failed in a worker process: "
+                    raise TrialFailedError(f"trial {spec.name} failed in a worker process: "
                                       f"{type(exc).__name__}: {exc}") from None
                 results.append(result)
                 callback(result)

@@ -24,7 +24,7 @@ from modelctl.experiment.design import (
     trial_seed,
 )
 from modelctl.experiment.grid import GridPoint, check_point
-from modelctl.experiment.outcome import FinishWatch, HaltedTrial, trial_from_summary
+from modelctl.experiment.outcome import FinishWatch, HaltedTrialError, trial_from_summary
 from modelctl.experiment.study import Trial
 from modelctl.operator.skill import OperatorSkill
 
@@ -140,7 +140,7 @@ def _run_once(spec: TrialSpec) -> TrialResult:
                                    strategy=spec.strategy, order=spec.order,
                                    finished_at=finish.finished_at, seed=spec.seed,
                                    notes="simulated")
-    except HaltedTrial:
+    except HaltedTrialError:
         return TrialResult(spec, None, dict(summary["halt"]), wall, 1, summary.get("end"),
                            folder, {"summary": fingerprint(summary)})
     return TrialResult(spec, trial, None, wall, 1, summary.get("end"), folder,

@@ -1,10 +1,12 @@
 """Plots of the experiment, one kind per module of this package.
 
 A kind is a module listed in :data:`KINDS` that exposes ``accepts(path) -> bool`` (can it
-plot this input?) and ``plot(path, out) -> Path`` (write a PNG, return its path). The
-``modelctl plot`` command gives its input to the first kind that accepts it. Figures are
+plot this input?) and ``plot(path, out)``: a kind of a file input writes one PNG ``out``
+and returns its path; a kind with ``WRITES_FOLDER = True`` (a run folder: ``run``) writes
+several PNG files into the folder ``out`` and returns their paths. The ``modelctl plot``
+command gives its input to the first kind that accepts it (:func:`plot_any`). Figures are
 drawn with matplotlib's Agg canvas (no display, no pyplot state) and written atomically.
-To add a kind (e.g. the plots of a run folder), add a module and list it here.
+To add a kind, add a module and list it here.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from types import ModuleType
 from modelctl.errors import InputError
 
 #: Modules of this package, tried in order.
-KINDS: tuple[str, ...] = ("study",)
+KINDS: tuple[str, ...] = ("run", "study")
 
 
 def kind_for(path: Path) -> ModuleType:
@@ -24,8 +26,8 @@ def kind_for(path: Path) -> ModuleType:
         module = importlib.import_module(f"{__name__}.{name}")
         if module.accepts(path):
             return module
-    raise InputError(f"nothing to plot in {path}: give a study file or a per-participant "
-                     "table (CSV)")
+    raise InputError(f"nothing to plot in {path}: give a study file, a per-participant "
+                     "table (CSV) or a run folder (with cycles.csv)")
 
 
 def plot_path(path: str | Path, out: str | Path | None = None) -> Path:
@@ -34,9 +36,27 @@ def plot_path(path: str | Path, out: str | Path | None = None) -> Path:
     path = Path(path)
     if not path.exists():
         raise InputError(f"{path} does not exist: give a study file (CSV)")
+    if path.is_dir():
+        raise InputError(f"{path} is a folder: plot a run folder with plot_any")
     target = Path(out) if out is not None else path.with_suffix(".png")
     if target.suffix.lower() != ".png":
         raise InputError(f"{target}: the output must be a .png file")
     if not target.parent.is_dir():
         raise InputError(f"the folder of {target} does not exist: create it first")
     return kind_for(path).plot(path, target)
+
+
+def plot_any(path: str | Path, out: str | Path | None = None) -> list[Path]:
+    """Plot a study file (one PNG beside it, or ``out``) or a run folder (its PNG files in
+    the folder, or in the folder ``out``); the paths written."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path} does not exist: give a study file (CSV) or a run folder")
+    kind = kind_for(path)
+    if not getattr(kind, "WRITES_FOLDER", False):
+        return [plot_path(path, out)]
+    target = Path(out) if out is not None else path
+    if not target.is_dir():
+        raise InputError(f"--out {target}: the plots of a run folder go into a folder; "
+                         "give an existing folder")
+    return list(kind.plot(path, target))
