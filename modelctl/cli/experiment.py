@@ -14,6 +14,7 @@ and named); 2 on bad input.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -44,8 +45,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="strategies each participant runs, e.g. ppc,bpsc,hybrid "
                    "(default ppc,bpsc)")
     p.add_argument("--seed", type=int, default=0, help="the study seed (default 0)")
-    p.add_argument("--workers", type=positive_int, default=1, metavar="N",
-                   help="local worker processes (default 1: in this process)")
+    p.add_argument("--workers", type=positive_int, default=None, metavar="N",
+                   help="local worker processes (default 1: in this process); with --ray "
+                   "local the CPUs of the local cluster (default: all)")
     p.add_argument("--ray", default=None, metavar="ADDRESS",
                    help="run the trials on a Ray cluster (ADDRESS, e.g. HEAD:6379 or auto; "
                    "'local' starts one here with --workers CPUs; extra: modelctl[ray])")
@@ -75,13 +77,14 @@ def run(args: argparse.Namespace) -> int:
         from modelctl.errors import InputError
 
         raise InputError(f"--runs {args.runs}: the folder does not exist; create it first")
+    workers = args.workers or ((os.cpu_count() or 1) if args.ray == "local" else 1)
     specs, files, index = plan(
         args.participants, strategies, args.seed, points, args.duration, out,
         urdf=str(args.urdf) if args.urdf else None,
         scene=str(args.scene) if args.scene else None,
         run_dir=str(args.runs) if args.runs else None)
-    where = (f"Ray ({args.ray})" if args.ray else f"{args.workers} worker process(es)"
-             if args.workers > 1 else "this process")
+    where = (f"Ray ({args.ray})" if args.ray else f"{workers} worker process(es)"
+             if workers > 1 else "this process")
     print(f"modelctl experiment: {len(specs)} trials ({args.participants} participants × "
           f"{len(strategies)} strategies × {len(points)} grid point(s)), seed {args.seed}, "
           f"on {where}", file=sys.stderr)
@@ -94,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
         bar.advance(f"last: {r.spec.name}: {what}")
 
     try:
-        results = run_trials(specs, workers=args.workers, ray=args.ray, on_result=done)
+        results = run_trials(specs, workers=workers, ray=args.ray, on_result=done)
     finally:
         bar.close()
     wall = time.perf_counter() - t0

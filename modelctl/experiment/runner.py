@@ -59,21 +59,21 @@ def _run_pool(specs: Sequence[TrialSpec], workers: int,
               callback: Callable[[TrialResult], None]) -> list[TrialResult]:
     context = multiprocessing.get_context(START_METHOD)
     results: list[TrialResult] = []
-    with cf.ProcessPoolExecutor(max_workers=min(workers, len(specs)),
-                                mp_context=context) as pool:
+    pool = cf.ProcessPoolExecutor(max_workers=min(workers, len(specs)), mp_context=context)
+    try:
         futures = {pool.submit(run_trial, spec): spec for spec in specs}
-        try:
-            for future in cf.as_completed(futures):
-                spec = futures[future]
-                try:
-                    result = future.result()
-                except Exception as exc:
-                    raise TrialFailedError(f"trial {spec.name} failed in a worker process: "
-                                      f"{type(exc).__name__}: {exc}") from None
-                results.append(result)
-                callback(result)
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
+        for future in cf.as_completed(futures):
+            spec = futures[future]
+            try:
+                result = future.result()
+            except Exception as exc:
+                raise TrialFailedError(f"trial {spec.name} failed in a worker process: "
+                                       f"{type(exc).__name__}: {exc}") from None
+            results.append(result)
+            callback(result)
+    except BaseException:
+        # an error or Ctrl-C: drop the queued trials and do not wait for the running ones
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
     return results
