@@ -36,14 +36,15 @@ def plot_path(path: str | Path, out: str | Path | None = None) -> Path:
     path = Path(path)
     if not path.exists():
         raise InputError(f"{path} does not exist: give a study file (CSV)")
-    if path.is_dir():
-        raise InputError(f"{path} is a folder: plot a run folder with plot_any")
+    kind = kind_for(path)
+    if getattr(kind, "WRITES_FOLDER", False):
+        raise InputError(f"{path} is a run folder: its plots go into a folder (plot_any)")
     target = Path(out) if out is not None else path.with_suffix(".png")
     if target.suffix.lower() != ".png":
         raise InputError(f"{target}: the output must be a .png file")
     if not target.parent.is_dir():
         raise InputError(f"the folder of {target} does not exist: create it first")
-    return kind_for(path).plot(path, target)
+    return kind.plot(path, target)
 
 
 def plot_any(path: str | Path, out: str | Path | None = None) -> list[Path]:

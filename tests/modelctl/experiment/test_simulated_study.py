@@ -11,6 +11,7 @@ which differs between participants and strategies.
 from __future__ import annotations
 
 import importlib.util
+import math
 
 import pytest
 
@@ -34,6 +35,27 @@ def _study(tmp_path, name, **backend):
     write_outputs(collect(results, points, [out]), None, STRATEGIES)
     prints = {(r.spec.participant, r.spec.strategy): r.extra["summary"] for r in results}
     return out, results, prints
+
+
+def _equal(a, b):
+    """Equal, floats to within 1e-9: the bus monitor's smallest obstacle distance (coal, an
+    iterative solver) was seen to differ by 1e-12 m between a fresh worker process and the
+    test process after other tests had run distance queries in it; it is reported, never
+    used for control, and the study files are identical byte for byte."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_equal(a[k], b[k]) for k in a)
+    if isinstance(a, float) and isinstance(b, float):
+        return math.isclose(a, b, rel_tol=0.0, abs_tol=1e-9)
+    return a == b
+
+
+def _same(prints, expected):
+    """Equal fingerprints; on failure, the figures that differ."""
+    diff = {key: {k: (v, expected[key].get(k)) for k, v in p.items()
+                  if not _equal(expected[key].get(k), v)}
+            for key, p in prints.items()}
+    assert prints.keys() == expected.keys()
+    assert not any(diff.values()), diff
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +86,7 @@ def test_the_study_file_round_trips(serial):
 def test_two_worker_processes_give_the_same_study(serial, tmp_path):
     out, _, prints = _study(tmp_path, "two", workers=2)
     assert out.read_bytes() == serial[0].read_bytes()
-    assert prints == serial[2]
+    _same(prints, serial[2])
 
 
 @pytest.mark.skipif(importlib.util.find_spec("ray") is None,
@@ -72,7 +94,7 @@ def test_two_worker_processes_give_the_same_study(serial, tmp_path):
 def test_ray_started_locally_gives_the_same_study(serial, tmp_path):
     out, _, prints = _study(tmp_path, "ray", ray="local", workers=2)
     assert out.read_bytes() == serial[0].read_bytes()
-    assert prints == serial[2]
+    _same(prints, serial[2])
 
 
 def test_cli_grid_writes_a_study_per_point_and_an_index(tmp_path, capsys):
