@@ -416,11 +416,13 @@ class ScriptedOperator:
                 self._go("approach", t)
         elif self.phase == "approach":
             dist = self._drive(t, dt, aim + k.standoff * normal)
-            if self._still(t, dist < 0.02 and speed < 2 * k.stillness):
+            if self._still(t, dist < 0.02 and speed < 3 * k.stillness):
                 self._go("align", t)
         elif self.phase == "align":
             dist = self._drive(t, dt, aim)
-            if self._still(t, dist < k.precision and speed < k.stillness):
+            # still enough: seen within the precision for the whole dwell (the tremor moves
+            # the seen tip too, so its speed is no measure of it)
+            if self._still(t, dist < k.precision):
                 self._go("cut", t)
         elif self.phase == "lift":
             assert self._target is not None
