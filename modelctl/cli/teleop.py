@@ -53,7 +53,50 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-log", action="store_true", help="write no run folder")
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    add_network_arguments(p)
     p.set_defaults(run=run)
+
+
+def add_network_arguments(p: argparse.ArgumentParser) -> None:
+    """``--master zenoh``: the arm's station of a networked session (docs/network.md)."""
+    from modelctl.net.link import DEFAULT_ENDPOINT, DEFAULT_PREFIX
+
+    g = p.add_argument_group("network master (--master zenoh; see docs/network.md)")
+    g.add_argument("--listen", default=DEFAULT_ENDPOINT, metavar="ENDPOINT",
+                   help=f"where the operator's station connects (default {DEFAULT_ENDPOINT}, "
+                   "this machine only); across machines tls/HOST:PORT with --tls")
+    g.add_argument("--tls", type=Path, default=None, metavar="DIR",
+                   help="certificate set (ca.pem, arm.pem, arm.key; 'modelctl certs DIR')")
+    g.add_argument("--identity", default="arm", help="this station's certificate in --tls "
+                   "(default arm)")
+    g.add_argument("--operator-cn", default="operator", metavar="NAME",
+                   help="the certificate common name allowed to publish readings "
+                   "(default operator)")
+    g.add_argument("--key", default=DEFAULT_PREFIX, metavar="PREFIX",
+                   help=f"key prefix of the messages (default {DEFAULT_PREFIX})")
+    g.add_argument("--hold-timeout", type=finite_float, default=0.1, metavar="S",
+                   help="hold the arm on a reading older than S (default 0.1 s)")
+    g.add_argument("--halt-timeout", type=finite_float, default=1.0, metavar="S",
+                   help="halt when no valid reading came for S (default 1.0 s)")
+    g.add_argument("--connect-timeout", type=finite_float, default=60.0, metavar="S",
+                   help="halt when the operator has not connected after S (default 60 s)")
+    g.add_argument("--rearm", default="edge", choices=("edge", "release"),
+                   help="after a hold: re-engage on the deadman of the next fresh reading "
+                   "(edge, default) or only after a release and a new press (release)")
+
+
+def _network(args: argparse.Namespace) -> tuple[object, object]:
+    if args.master != "zenoh":
+        return None, None
+    from modelctl.net.link import LinkOptions, TlsFiles, parse_endpoint
+    from modelctl.net.settings import NetSettings
+
+    tls = TlsFiles.in_dir(args.tls, args.identity) if args.tls is not None else None
+    link = LinkOptions(parse_endpoint(args.listen, "--listen"), listen=True, tls=tls,
+                       operator_cn=args.operator_cn, prefix=args.key)
+    net = NetSettings(hold_timeout=args.hold_timeout, halt_timeout=args.halt_timeout,
+                      connect_timeout=args.connect_timeout, rearm=args.rearm)
+    return link, net
 
 
 def _options(args: argparse.Namespace) -> SessionOptions:
@@ -62,8 +105,10 @@ def _options(args: argparse.Namespace) -> SessionOptions:
         duration = 600.0
     if duration is not None and duration <= 0:
         raise_bad("--duration must be a positive number of seconds")
+    listen, net = _network(args)
     return SessionOptions(urdf=args.urdf, strategy=args.strategy, master=args.master,
-                          arm=args.arm, scene=args.scene, no_scene=args.no_scene, qp=args.qp,
+                          listen=listen, net=net, arm=args.arm, scene=args.scene,
+                          no_scene=args.no_scene, qp=args.qp,
                           solver=args.solver, rate_hz=args.rate, duration=duration,
                           seed=args.seed, realtime=args.realtime,
                           run_dir=None if args.no_log else args.runs)
@@ -135,6 +180,7 @@ def format_summary(s: dict[str, Any], run_dir: Path | None) -> str:
         ("station distance", m(s["min_obstacle_distance_m"])),
         ("cycle compute", us(s["cycle_compute_us"])),
         ("deadline misses", str(s["deadline_misses"])),
+        *_network_rows(s),
         ("end", s["end"] or "-"),
         ("halt", "-" if s["halt"] is None else s["halt"]["message"]),
     ]
@@ -144,13 +190,28 @@ def format_summary(s: dict[str, Any], run_dir: Path | None) -> str:
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
 
 
+def _network_rows(s: dict[str, Any]) -> list[tuple[str, str]]:
+    n = s.get("net")
+    if not n:
+        return []
+    d = n["delay"]
+    delay = ("-" if d["median_ms"] is None else
+             f"median {d['median_ms']:.1f} ms, p99 {d['p99_ms']:.1f} ms, jitter "
+             f"{d['jitter_ms']:.1f} ms")
+    return [("network", f"{n['endpoint']} ({'tls' if n['tls'] else 'loopback tcp'}): "
+                        f"{n['accepted']} readings taken, {n['dropped']} dropped, "
+                        f"{n['refused']} refused, {n['holds']} holds ({n['hold_s']:.2f} s)"),
+            ("one-way delay", delay)]
+
+
 def run(args: argparse.Namespace) -> int:
     opts = _options(args)
     with build_session(opts) as session:
         progress = None
         if not args.quiet and not args.json:
             progress = Progress()
-            session.loop.p.watchers = (progress,)
+            loop = session.loop
+            loop.p.watchers = (*loop.p.watchers, progress)
         try:
             summary = session.run()
         finally:

@@ -85,6 +85,10 @@ class SessionOptions:
     joint_map: Any = None
     #: called with the simulator once it runs (tests inject faults this way)
     on_sim: Callable[[Any], None] | None = None
+    #: ``--master zenoh``: the link to listen on (``modelctl.net.link.LinkOptions``) and the
+    #: network master's timeouts (``modelctl.net.settings.NetSettings``)
+    listen: Any = None
+    net: Any = None
 
 
 @dataclass
@@ -105,7 +109,12 @@ class Session:
     _closers: list[Callable[[], None]] = field(default_factory=list)
 
     def run(self) -> dict[str, Any]:
-        return self.loop.run(self.options.duration)
+        summary = self.loop.run(self.options.duration)
+        # a master with its own figures (the network master) adds them and says goodbye
+        finish = getattr(self.loop.p.master, "finish", None)
+        if finish is not None:
+            summary.update(finish(summary))
+        return summary
 
     def close(self) -> None:
         while self._closers:
@@ -195,7 +204,8 @@ def build_session(opts: SessionOptions) -> Session:
             operator = ScriptedOperator(hand, clock, task, opts.skill, seed=opts.seed)
             master: Any = operator
         else:
-            master = open_master(opts.master, clock=clock)
+            master = open_master(opts.master, clock=clock,
+                                 extra_kinds={"zenoh": _zenoh_kind(opts)})
             closers.append(master.close)
         sim = None
         monitor = None
@@ -232,6 +242,7 @@ def build_session(opts: SessionOptions) -> Session:
                           master=master, arm=arm, clock=clock, settings=settings, task=task,
                           contact=contact, monitor=monitor, tip_frame=tip, log=log,
                           observers=observers,
+                          watchers=tuple(getattr(master, "watchers", tuple)()),
                           rate_limit=np.asarray(model.velocity_limit) * scale * 0.98)
         loop = TeleopLoop(parts)
     except BaseException:
@@ -243,6 +254,17 @@ def build_session(opts: SessionOptions) -> Session:
                       run_dir)
     session._closers = closers
     return session
+
+
+def _zenoh_kind(opts: SessionOptions) -> Any:
+    """The ``zenoh`` master kind (the network, ``modelctl.net``; imported when asked for)."""
+
+    def make(arg: str | None, *, clock: Any, **options: Any) -> Any:
+        from modelctl.net.master import master_kind
+
+        return master_kind(opts.listen, opts.net)(arg, clock=clock, **options)
+
+    return make
 
 
 def _fresh(path: Path) -> Path:
