@@ -121,7 +121,7 @@ def open_operator_master(spec: str, clock: Any, urdf: Path | None, scene: Path |
 
 def run(args: argparse.Namespace) -> int:
     from modelctl.clock import RealClock
-    from modelctl.net.link import LinkOptions, TlsFiles, parse_endpoint
+    from modelctl.net.link import LinkOptions, TlsFiles, native_output_to_stderr, parse_endpoint
     from modelctl.net.publisher import OperatorStation
 
     if not 0 < args.rate <= 5000:
@@ -132,6 +132,7 @@ def run(args: argparse.Namespace) -> int:
     tls = TlsFiles.in_dir(args.tls, args.identity) if args.tls is not None else None
     link = LinkOptions(parse_endpoint(args.connect, "--connect"), listen=False, tls=tls,
                        prefix=args.key)
+    native_output_to_stderr()
     clock = RealClock()
     master, task = open_operator_master(args.master, clock, args.urdf, args.scene, args.seed)
     progress = None if args.quiet or args.json else _Progress()

@@ -88,8 +88,10 @@ def add_network_arguments(p: argparse.ArgumentParser) -> None:
 def _network(args: argparse.Namespace) -> tuple[object, object]:
     if args.master != "zenoh":
         return None, None
-    from modelctl.net.link import LinkOptions, TlsFiles, parse_endpoint
+    from modelctl.net.link import LinkOptions, TlsFiles, native_output_to_stderr, parse_endpoint
     from modelctl.net.settings import NetSettings
+
+    native_output_to_stderr()          # Zenoh logs on descriptor 1: keep stdout the result's
 
     tls = TlsFiles.in_dir(args.tls, args.identity) if args.tls is not None else None
     link = LinkOptions(parse_endpoint(args.listen, "--listen"), listen=True, tls=tls,

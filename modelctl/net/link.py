@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import ipaddress
 import json
+import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -159,6 +161,22 @@ def zenoh_config(opts: LinkOptions) -> dict[str, Any]:
 
 
 _logging = False
+_redirected = False
+
+
+def native_output_to_stderr() -> None:
+    """Zenoh's log (Rust ``tracing``) is written to file descriptor 1. A command whose
+    standard output is its result (a summary table, JSON) calls this once before it opens a
+    session: descriptor 1 then goes to stderr, and Python's ``sys.stdout`` keeps the
+    original standard output."""
+    global _redirected
+    if _redirected:
+        return
+    sys.stdout.flush()
+    saved = os.dup(1)
+    os.dup2(2, 1)
+    sys.stdout = os.fdopen(saved, "w", buffering=1, encoding="utf-8")
+    _redirected = True
 
 
 def open_session(opts: LinkOptions) -> Any:
