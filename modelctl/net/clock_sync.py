@@ -28,6 +28,8 @@ import numpy as np
 
 #: exchanges the offset filter keeps
 WINDOW = 64
+#: relative tolerance of the order checks (floating-point rounding)
+_EPS = 1e-12
 #: one-way delays kept for the median and p99
 DELAY_SAMPLES = 4096
 
@@ -50,8 +52,11 @@ class ClockSync:
     def add(self, t1: float, t2: float, t3: float, t4: float) -> bool:
         """One exchange; False (ignored) if its times are not in a possible order."""
         delta = (t4 - t1) - (t3 - t2)
-        if not (math.isfinite(delta) and delta >= 0.0 and t3 >= t2 and t4 >= t1):
+        eps = _EPS * (1.0 + abs(t1) + abs(t2))          # rounding of the sums, not a delay
+        if not (math.isfinite(delta) and delta >= -eps and t3 >= t2 - eps
+                and t4 >= t1 - eps):
             return False
+        delta = max(delta, 0.0)
         theta = ((t2 - t1) + (t3 - t4)) / 2.0
         k = self._k % len(self._theta)
         self._theta[k] = theta
