@@ -22,7 +22,6 @@ import math
 import socket
 import subprocess
 import sys
-import time
 
 import numpy as np
 
@@ -84,7 +83,7 @@ def main() -> None:
         while clock.now() < t_end and op.poll() is None:
             try:
                 master.read()
-            except Exception:                   # noqa: BLE001  (link down: the run is over)
+            except Exception:
                 break
             now = clock.now()
             if not master.holding and master.sync.synced:

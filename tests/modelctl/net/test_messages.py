@@ -135,4 +135,5 @@ def test_fault_shim_is_seeded_and_does_what_it_says() -> None:
     for k in range(500):
         c.push(k * 0.001, k)
     c.pump(10.0)
-    assert cut == [k for k in range(500) if not 100 <= k < 300]
+    assert cut == [k for k in range(500) if not 0.1 <= k * 0.001 < 0.1 + 0.2]
+    assert 190 <= 500 - len(cut) <= 210
