@@ -132,9 +132,9 @@ def run(args: argparse.Namespace) -> int:
     tls = TlsFiles.in_dir(args.tls, args.identity) if args.tls is not None else None
     link = LinkOptions(parse_endpoint(args.connect, "--connect"), listen=False, tls=tls,
                        prefix=args.key)
-    native_output_to_stderr()
     clock = RealClock()
     master, task = open_operator_master(args.master, clock, args.urdf, args.scene, args.seed)
+    native_output_to_stderr()          # Zenoh logs on descriptor 1: keep stdout the result's
     progress = None if args.quiet or args.json else _Progress()
     try:
         station = OperatorStation(master, link, clock=clock, task=task, rate_hz=args.rate,

@@ -91,13 +91,13 @@ def _network(args: argparse.Namespace) -> tuple[object, object]:
     from modelctl.net.link import LinkOptions, TlsFiles, native_output_to_stderr, parse_endpoint
     from modelctl.net.settings import NetSettings
 
-    native_output_to_stderr()          # Zenoh logs on descriptor 1: keep stdout the result's
 
     tls = TlsFiles.in_dir(args.tls, args.identity) if args.tls is not None else None
     link = LinkOptions(parse_endpoint(args.listen, "--listen"), listen=True, tls=tls,
                        operator_cn=args.operator_cn, prefix=args.key)
     net = NetSettings(hold_timeout=args.hold_timeout, halt_timeout=args.halt_timeout,
                       connect_timeout=args.connect_timeout, rearm=args.rearm)
+    native_output_to_stderr()          # Zenoh logs on descriptor 1: keep stdout the result's
     return link, net
 
 

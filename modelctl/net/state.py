@@ -56,6 +56,7 @@ class StatePublisher:
         self._info: bytes = b""
         self._next_info = 0.0
         self.seq = 0
+        self._task_key: tuple[int, int, int] | None = None
 
     def _build(self, loop: Any) -> None:
         p = loop.p
@@ -103,9 +104,13 @@ class StatePublisher:
         else:
             st.margins[:] = math.nan
         if p.task is not None and enc.ns:
-            st.progress = _progress(p.task)
-            st.black_cut = bytes(sum(1 << i for i in pr.black_cut if i < 8)
-                                 for pr in p.task.progress)
+            # rebuilt only when the task changed (a cut, a station lost or fallen)
+            key = (len(p.task.events), int(p.task.standing.sum()), p.task.stations_lost)
+            if key != self._task_key:
+                self._task_key = key
+                st.progress = _progress(p.task)
+                st.black_cut = bytes(sum(1 << i for i in pr.black_cut if i < 8)
+                                     for pr in p.task.progress)
         t3 = p.clock.now()
         st.t_send = t3
         self._pub.put(enc.encode(st))
