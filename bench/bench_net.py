@@ -12,7 +12,8 @@ figures below are exact, not estimates:
   wait for the next reading: at 1 kHz up to 1 ms);
 - the estimated clock offset (should be ≈ 0) and the arm side's own one-way delay figures.
 
-Printed beside their ratio to the reference call (bench/reference.py).
+Once over plain TCP, once over mutual TLS with the access control list (a test set made
+with ``modelctl certs``). Printed beside their ratio to the reference call (bench/reference.py).
 Run: ``python -m bench net``.
 """
 
@@ -22,11 +23,14 @@ import math
 import socket
 import subprocess
 import sys
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
 from modelctl.clock import RealClock
-from modelctl.net.link import Endpoint, LinkOptions
+from modelctl.net.certs import create_cert_set
+from modelctl.net.link import Endpoint, LinkOptions, TlsFiles
 from modelctl.net.master import ZenohMaster
 from modelctl.net.messages import ArmState, StateEncoder
 
@@ -51,9 +55,20 @@ def _fmt(a: np.ndarray, ref: float) -> str:
 def main() -> None:
     ref = reference_us()
     print(f"reference (FK + frame Jacobian): {ref:.1f} µs")
+    print("\n### plain tcp, loopback")
+    _run(ref, None)
+    with tempfile.TemporaryDirectory() as tmp:
+        create_cert_set(Path(tmp))
+        print("\n### mutual TLS + access control, loopback")
+        _run(ref, Path(tmp))
+
+
+def _run(ref: float, tls: Path | None) -> None:
     port = _port()
     clock = RealClock()
-    link = LinkOptions(Endpoint("tcp", "127.0.0.1", port), listen=True)
+    proto = "tls" if tls is not None else "tcp"
+    link = LinkOptions(Endpoint(proto, "127.0.0.1", port), listen=True,
+                       tls=TlsFiles.in_dir(tls, "arm") if tls is not None else None)
     master = ZenohMaster(clock, link)
     arrivals: list[float] = []
     orig = master._on_sample
@@ -72,8 +87,9 @@ def main() -> None:
     st = ArmState(0, 0.0, 0.0, 0, 0, 0, 0, -1, math.nan, math.nan, math.nan, math.nan,
                   math.nan, 0, 0, 0, 0)
     op = subprocess.Popen([sys.executable, "-m", "modelctl", "operator", "--connect",
-                           f"tcp/127.0.0.1:{port}", "--master", "sim", "--rate", "1000",
-                           "--duration", str(SECONDS), "--quiet"],
+                           f"{proto}/127.0.0.1:{port}", "--master", "sim", "--rate", "1000",
+                           "--duration", str(SECONDS), "--quiet",
+                           *(["--tls", str(tls)] if tls is not None else [])],
                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     use: list[float] = []
     period = 1.0 / LOOP_HZ
