@@ -36,7 +36,7 @@ from hardware.masters.omni_ranges import HOME
 from modelctl.loop.halt import Halt
 from modelctl.net.clock_sync import ClockSync, DelayStats
 from modelctl.net.link import LinkOptions, open_session
-from modelctl.net.messages import LINK_STATES, MessageError, decode_reading
+from modelctl.net.messages import LINK_STATES, OPERATOR_DONE, MessageError, decode_reading
 from modelctl.net.settings import NetSettings
 from modelctl.seams import CUT, DEADMAN, MasterState
 
@@ -74,6 +74,7 @@ class ZenohMaster:
         self._hold_since: float | None = None
         self._need_release = False
         self._t_open = clock.now()
+        self._operator_done = False
         #: the newest reading the loop used: its seq and send time (operator clock)
         self.used_seq = -1
         self.used_t_send = math.nan
@@ -109,6 +110,7 @@ class ZenohMaster:
         if self.sync.synced:
             self.delays.delay(t2 - (r.t_send + self.sync.offset))
         self.accepted += 1
+        self._operator_done = bool(r.flags & OPERATOR_DONE)
         self._latest = (r.seq, r.t_send, t2, r.joints, r.buttons)
 
     # -- the state publisher's side of the clock exchange --------------------------------
@@ -172,6 +174,12 @@ class ZenohMaster:
     @property
     def holding(self) -> bool:
         return self._holding
+
+    @property
+    def done(self) -> bool:
+        """The operator's station says its operator has finished (the loop then ends the
+        session as ``operator_done``; a flag that can only end a session, never move)."""
+        return self._operator_done
 
     def stats(self) -> dict[str, Any]:
         """The link's figures (the session's summary ``net``)."""

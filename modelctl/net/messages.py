@@ -44,6 +44,10 @@ _READING_MAGIC = b"MR"
 _STATE_HEAD = struct.Struct("<2sBBBBBBQddQqdddddIIII")
 _STATE_MAGIC = b"AS"
 
+#: Reading.flags bit: the operator has finished (the arm's session may end; it never moves
+#: the arm)
+OPERATOR_DONE = 1 << 0
+
 #: ArmState.flags bits
 ENGAGED = 1 << 0
 HOLDING = 1 << 1
@@ -71,16 +75,17 @@ class Reading:
     buttons: int
     echo_seq: int = -1
     echo_t_recv: float = math.nan
+    flags: int = 0
 
     def encode(self) -> bytes:
         return encode_reading(self.seq, self.t_send, self.joints, self.buttons,
-                              self.echo_seq, self.echo_t_recv)
+                              self.echo_seq, self.echo_t_recv, self.flags)
 
 
 def encode_reading(seq: int, t_send: float, joints: np.ndarray, buttons: int,
-                   echo_seq: int = -1, echo_t_recv: float = math.nan) -> bytes:
+                   echo_seq: int = -1, echo_t_recv: float = math.nan, flags: int = 0) -> bytes:
     j = joints
-    return _READING.pack(_READING_MAGIC, VERSION, 0, seq, t_send, echo_seq, echo_t_recv,
+    return _READING.pack(_READING_MAGIC, VERSION, flags, seq, t_send, echo_seq, echo_t_recv,
                          float(j[0]), float(j[1]), float(j[2]), float(j[3]), float(j[4]),
                          float(j[5]), buttons)
 
@@ -93,7 +98,7 @@ def decode_reading(data: bytes) -> Reading:
     if len(data) != _READING.size:
         raise MessageError(f"reading of {len(data)} bytes; a version-{VERSION} reading has "
                            f"{_READING.size}")
-    magic, version, _flags, seq, t_send, echo_seq, echo_t, *rest = _READING.unpack(data)
+    magic, version, flags, seq, t_send, echo_seq, echo_t, *rest = _READING.unpack(data)
     if magic != _READING_MAGIC:
         raise MessageError(f"not a master reading (magic {magic!r})")
     if version != VERSION:
@@ -107,7 +112,9 @@ def decode_reading(data: bytes) -> Reading:
         raise MessageError("reading with non-finite joint angles")
     if buttons > MAX_BUTTONS:
         raise MessageError(f"reading with button mask {buttons:#x} (at most {MAX_BUTTONS:#x})")
-    return Reading(seq, t_send, joints, buttons, echo_seq, echo_t)
+    if flags & ~OPERATOR_DONE:
+        raise MessageError(f"reading with unknown flags {flags:#x}")
+    return Reading(seq, t_send, joints, buttons, echo_seq, echo_t, flags)
 
 
 @dataclass(slots=True)

@@ -33,6 +33,7 @@ from modelctl.net.messages import (
     FALLEN,
     FORFEITED,
     KNOCKED,
+    OPERATOR_DONE,
     RED_CUT,
     ArmState,
     MessageError,
@@ -148,8 +149,9 @@ class OperatorStation:
         self.back.pump(now)
         ms = self.master.read()
         t = self.clock.now()
+        flags = OPERATOR_DONE if getattr(self.master, "done", False) else 0
         self.out.push(t, encode_reading(self.seq, t, ms.joints, ms.buttons, self._echo_seq,
-                                        self._echo_t))
+                                        self._echo_t, flags))
         self.seq += 1
         self.out.pump(t)
 

@@ -143,3 +143,13 @@ def test_no_operator_halts_after_the_connect_timeout() -> None:
     clock.sleep(0.2)
     with pytest.raises(Halt, match="no reading from the operator"):
         m.read()
+
+
+def test_operator_done_only_ends() -> None:
+    m, op, clock = _master()
+    _synced(m, op, clock)
+    assert not m.done
+    m._on_sample(_Sample(_Payload(encode_reading(op.seq, clock.now() - OFFSET - DELAY,
+                                                 op.joints, 0, op.echo_seq, op.echo_t,
+                                                 flags=1))))
+    assert m.done and m.read().buttons == 0

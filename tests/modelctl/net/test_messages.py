@@ -37,6 +37,7 @@ def test_reading_round_trip(seq: int, t: float, j: list[float], b: int, es: int,
     r = decode_reading(data)
     assert (r.seq, r.t_send, r.buttons, r.echo_seq, r.echo_t_recv) == (seq, t, b, es, et)
     assert r.joints.tolist() == j
+    assert decode_reading(encode_reading(seq, t, np.array(j), b, flags=1)).flags == 1
 
 
 def test_bad_readings_are_refused() -> None:
@@ -44,7 +45,8 @@ def test_bad_readings_are_refused() -> None:
     for bad in (good[:-1], good + b"\0", b"XX" + good[2:], good[:2] + b"\x02" + good[3:],
                 encode_reading(1, math.nan, np.zeros(6), 2),
                 encode_reading(1, 0.5, np.array([0, 0, math.inf, 0, 0, 0.0]), 2),
-                encode_reading(1, 0.5, np.zeros(6), 16)):
+                encode_reading(1, 0.5, np.zeros(6), 16),
+                encode_reading(1, 0.5, np.zeros(6), 2, flags=0x80)):
         with pytest.raises(MessageError):
             decode_reading(bad)
 
