@@ -11,6 +11,7 @@ command, 1 otherwise (the reason is printed), 2 on bad input.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import sys
 import time
@@ -53,6 +54,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-log", action="store_true", help="write no run folder")
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--view", action="store_true",
+                   help="show the session live in the browser (read-only 3D view)")
+    p.add_argument("--host", default=None, metavar="ADDR",
+                   help="address the view listens on (default 127.0.0.1; any other lets "
+                   "anyone on that network watch)")
+    p.add_argument("--port", type=int, default=None, metavar="N",
+                   help="port of the view (default 8080)")
     p.set_defaults(run=run)
 
 
@@ -146,16 +154,37 @@ def format_summary(s: dict[str, Any], run_dir: Path | None) -> str:
 
 def run(args: argparse.Namespace) -> int:
     opts = _options(args)
-    with build_session(opts) as session:
+    if not args.view and (args.host is not None or args.port is not None):
+        raise_bad("--host and --port belong to --view; add --view")
+    with build_session(opts) as session, contextlib.ExitStack() as stack:
+        watchers: list[Any] = []
+        view = None
+        if args.view:
+            from modelctl.view.live import LiveView
+            from modelctl.view.server import DEFAULT_HOST, DEFAULT_PORT
+
+            view = stack.enter_context(LiveView.start(
+                session, args.host or DEFAULT_HOST,
+                DEFAULT_PORT if args.port is None else args.port))
+            print(f"modelctl teleop: live view at {view.url}", file=sys.stderr, flush=True)
+            watchers.append(view.feed)
         progress = None
         if not args.quiet and not args.json:
             progress = Progress()
-            session.loop.p.watchers = (progress,)
+            watchers.append(progress)
+        session.loop.p.watchers = tuple(watchers)
         try:
             summary = session.run()
         finally:
             if progress is not None:
                 progress.end()
+            if view is not None:
+                view.feed.publish(session.loop)
+        if view is not None and sys.stdin.isatty():
+            print(f"modelctl teleop: the view shows the end of the session at {view.url}; "
+                  "press Enter to close it", file=sys.stderr, flush=True)
+            with contextlib.suppress(EOFError, KeyboardInterrupt):
+                input()
     if args.json:
         out = dict(summary)
         out["run_dir"] = str(session.run_dir) if session.run_dir else None

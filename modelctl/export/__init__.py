@@ -1,0 +1,1 @@
+"""Run folders written in the formats of the robotics tools (MCAP for Foxglove)."""
