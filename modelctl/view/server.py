@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import io
 import ipaddress
+import logging
 import socket
 import sys
 from typing import IO, Any
@@ -53,6 +54,9 @@ def start_server(host: str, port: int) -> Any:
     """A viser server on ``host:port``: no share button, no share tunnel, no banner."""
     import viser
     from viser import _messages
+
+    # a browser's speculative connection that sends nothing is logged as a traceback
+    logging.getLogger("websockets.server").setLevel(logging.CRITICAL)
 
     # viser prints a banner on stdout even when not verbose; stdout may carry --json
     with contextlib.redirect_stdout(io.StringIO()):

@@ -76,3 +76,16 @@ def test_view_serves_on_loopback_and_stops_by_itself(short_run: Path) -> None:
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
     assert "viser" not in line + out                        # no banner on stdout
+
+
+def test_teleop_view_runs_the_session_with_the_live_view() -> None:
+    import json
+
+    port = free_port()
+    proc = subprocess.run([sys.executable, "-m", "modelctl", "teleop", "--view", "--port",
+                           str(port), "--duration", "0.5", "--no-log", "--json"],
+                          capture_output=True, text=True, timeout=300, stdin=subprocess.DEVNULL)
+    assert proc.returncode == 0, proc.stderr
+    assert f"live view at http://127.0.0.1:{port}/" in proc.stderr
+    summary = json.loads(proc.stdout)                       # stdout is the JSON alone
+    assert summary["cycles"] >= 50 and summary["halt"] is None

@@ -66,7 +66,7 @@ def replay(short_run: Path, tmp_path_factory: pytest.TempPathFactory):
 def test_the_page_has_only_display_and_replay_controls(replay: Replay) -> None:
     controls = set(replay.controls)
     assert controls - DISPLAY - REPLAY == set()
-    assert REPLAY <= controls
+    assert controls >= REPLAY
     # the live page has the display toggles only (the same scene without the replay)
     assert {c for c in replay.scene.controls if c[0] == "checkbox"} <= DISPLAY
 
