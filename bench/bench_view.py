@@ -7,8 +7,8 @@ view really draws and sends). Printed per variant: the median of the loop's own
 ``cycle_compute_us`` (master read to command handed to the bus), the wall time per cycle
 (the whole cycle: arm, task, log, watchers), and the watcher's own cost per call,
 beside their ratio to the reference (Pinocchio FK + frame Jacobian). A paced session
-(``--realtime``, 5 s) is measured too: there the loop sleeps between cycles, as on the
-real arm.
+(``--realtime``, 3 × 5 s each way, browser attached) is measured too: there the loop
+sleeps between cycles, as on the real arm.
 """
 
 from __future__ import annotations
@@ -112,12 +112,22 @@ def main() -> None:
         print(f"{k} vs no view (ratios to ref): compute "
               f"{(v['compute_r'] / base['compute_r'] - 1) * 100:+.1f} %, wall per cycle "
               f"{(v['wall_r'] / base['wall_r'] - 1) * 100:+.1f} % (target: within 10 %)")
-    a, b = _run(False, 5.0, realtime=True), _run(True, 5.0, realtime=True)
-    for k, r in (("no view", a), ("--view", b)):
-        print(f"paced (realtime, 5 s), {k:7s}: compute median {r['compute']:.1f} µs "
-              f"({ratio(r['compute'], ref)}), period jitter median {r['jitter']:.0f} µs, "
-              f"deadline misses {r['misses']}")
-
+    paced: dict[str, list[dict[str, float]]] = {"no view": [], "--view": []}
+    for _ in range(3):
+        for k in paced:
+            ref_k = reference_us(calls=500, blocks=5)
+            r = _run(k == "--view", 5.0, realtime=True)
+            r["compute_r"] = r["compute"] / ref_k
+            paced[k].append(r)
+    for k, v in paced.items():
+        print(f"paced (realtime, 5 s x 3), {k:7s}: compute median "
+              f"{np.median([r['compute'] for r in v]):.1f} µs "
+              f"({np.median([r['compute_r'] for r in v]):.1f}× ref), deadline misses "
+              f"{sum(r['misses'] for r in v)}")
+    c = (np.median([r["compute_r"] for r in paced["--view"]])
+         / np.median([r["compute_r"] for r in paced["no view"]]) - 1)
+    print(f"paced --view vs no view (ratios to ref): compute {c * 100:+.1f} % "
+          "(target: within 10 %)")
 
 if __name__ == "__main__":
     main()

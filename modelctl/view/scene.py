@@ -28,6 +28,7 @@ from modelctl.model import RobotModel
 from modelctl.safety.guard import SafetyGuard
 from modelctl.scene.scene import Scene
 from modelctl.view.frame import Layout, ViewState
+from modelctl.view.trail import Trail
 
 #: colours (RGB 0-255): the arm is a saturated orange the browser test looks for
 ARM_COLOUR = (255, 120, 0)
@@ -38,7 +39,7 @@ PLATE_COLOUR = (170, 175, 190)
 RED_WIRE = (220, 20, 20)
 BLACK_WIRE = (25, 25, 25)
 TRAIL_COLOUR = (120, 40, 200)
-#: points kept in the cutter tip's trail
+#: points kept in the cutter tip's trail (20 per chunk)
 TRAIL_POINTS = 600
 #: the gap drawn in a cut wire, m
 CUT_GAP = 0.012
@@ -168,10 +169,7 @@ class ArmScene:
         # the cutter tip and its trail
         self.tip_handle = sc.add_icosphere("/tip", radius=0.006, color=TRAIL_COLOUR,
                                            subdivisions=1, cast_shadow=False)
-        self._trail = np.zeros((TRAIL_POINTS, 3))
-        self._trail_n = 0
-        self.trail_handle = sc.add_line_segments("/trail", np.zeros((1, 2, 3)), TRAIL_COLOUR,
-                                                 thickness=0.003, visible=False)
+        self.trail = Trail(sc, "/trail", TRAIL_COLOUR, chunk=20, chunks=TRAIL_POINTS // 20 - 1)
 
         # the panel: what is loaded, the verdict and the guard's figures; display toggles
         n_wires = sum(len(s.wires) for s in scene.stations)
@@ -190,7 +188,6 @@ class ArmScene:
                 self._toggle("visual geometry", True, lambda v: self.arm.displayVisuals(v))
             self._toggle("guard lines", True, self._show_guard_lines)
         self._spheres_on = False
-        self._trail_on = True
         self._guard_on = True
         self.note = gui.add_markdown(f"<small>{self.visual_note}</small>")
         self.status.content = self._loaded_text
@@ -217,8 +214,7 @@ class ArmScene:
             h.visible = on
 
     def _show_trail(self, on: bool) -> None:
-        self._trail_on = on
-        self.trail_handle.visible = on and self._trail_n > 1
+        self.trail.show(on)
 
     def _show_guard_lines(self, on: bool) -> None:
         self._guard_on = on
@@ -228,22 +224,7 @@ class ArmScene:
     # -- per picture ------------------------------------------------------------------
     def reset_trail(self, points: np.ndarray | None = None) -> None:
         """Empty the trail, or set it to ``points`` (N, 3) (the replay's recent past)."""
-        if points is None or len(points) == 0:
-            self._trail_n = 0
-        else:
-            p = points[-TRAIL_POINTS:]
-            self._trail[: len(p)] = p
-            self._trail_n = len(p)
-
-    def _add_trail(self, tip: np.ndarray) -> None:
-        n = self._trail_n
-        if n and np.linalg.norm(self._trail[n - 1] - tip) < 1e-3:
-            return
-        if n == TRAIL_POINTS:
-            self._trail[:-1] = self._trail[1:]
-            n -= 1
-        self._trail[n] = tip
-        self._trail_n = n + 1
+        self.trail.reset(points)
 
     def _pin_q(self, q: np.ndarray) -> np.ndarray:
         return self.model.to_pinocchio(q, self._q_pin)
@@ -290,12 +271,7 @@ class ArmScene:
                 for h, c in zip(self.sphere_handles, self.state.centres, strict=True):
                     h.position = c
             self.tip_handle.position = v.tip
-            self._add_trail(v.tip)
-            n = self._trail_n
-            if n > 1:
-                seg = np.stack([self._trail[: n - 1], self._trail[1:n]], axis=1)
-                self.trail_handle = self.server.scene.add_line_segments(
-                    "/trail", seg, TRAIL_COLOUR, thickness=0.003, visible=self._trail_on)
+            self.trail.add(v.tip)
             self._draw_guard(picture)
             for k, (solid, lost) in enumerate(self._station_handles):
                 up = v.standing[k] > 0.5
