@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from bench.reference import ratio, reference_us
+from bench.reference import reference_us
 from modelctl.loop.session import SessionOptions, build_session
 from modelctl.view.live import LiveView
 
