@@ -225,7 +225,7 @@ def step_margin(q, q_prev, step):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True)
 def all_finite(x):  # pragma: no cover - compiled
-    for k in range(x.shape[0]):
+    for k in range(x.shape[0]):  # noqa: SIM110 - numba compiles loops, not all(generator)
         if not math.isfinite(x[k]):
             return False
     return True

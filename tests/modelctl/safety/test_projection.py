@@ -111,7 +111,7 @@ def test_rest_is_always_feasible(qp, arm, rule, data):
     assert np.all(proj.lb <= 0.0) and np.all(proj.ub >= 0.0)
     assert np.all(proj.h >= 0.0)
     assert kernels.violation(np.zeros(arm.nv), proj.G, proj.h, proj.lb, proj.ub) == 0.0
-    out, v = qp.filter(q, cmd, DT)
+    _out, v = qp.filter(q, cmd, DT)
     assert v.status is not Status.HELD_INFEASIBLE or "QP solver failed" in v.detail
 
 
