@@ -7,6 +7,7 @@ import multiprocessing as mp
 import os
 import signal
 import time
+from typing import Any
 
 import numpy as np
 from hypothesis import given
@@ -15,12 +16,12 @@ from hypothesis import strategies as st
 from modelctl.view.mailbox import Mailbox
 
 
-def _writer(name: str, size: int, seconds: float) -> None:
+def _writer(name: str, size: int, seconds: float, stop: Any) -> None:
     box = Mailbox(size, name=name)
     v = np.zeros(size)
     end = time.monotonic() + seconds
     k = 0
-    while time.monotonic() < end:
+    while time.monotonic() < end and not stop.is_set():
         k += 1
         v[:] = k
         box.write(v)
@@ -55,10 +56,14 @@ def test_a_reader_never_sees_a_torn_state() -> None:
     size = 4096                                          # a copy long enough to interleave
     box = Mailbox(size, create=True)
     ctx = mp.get_context("spawn")
-    p = ctx.Process(target=_writer, args=(box.name, size, 1.5))
+    stop = ctx.Event()
+    p = ctx.Process(target=_writer, args=(box.name, size, 120.0, stop))
     p.start()
     try:
         out = np.zeros(size)
+        start = time.monotonic() + 60.0                 # the process starts slowly when loaded
+        while box.read(out) <= 0 and time.monotonic() < start:
+            time.sleep(0.01)
         good = 0
         end = time.monotonic() + 1.0
         while time.monotonic() < end:
@@ -67,7 +72,10 @@ def test_a_reader_never_sees_a_torn_state() -> None:
                 good += 1
         assert good > 10
     finally:
-        p.join(10)
+        stop.set()
+        p.join(30)
+        if p.is_alive():
+            p.terminate()
         box.close()
 
 
