@@ -68,7 +68,7 @@ def test_teleop_host_needs_view(capsys: pytest.CaptureFixture[str]) -> None:
 def test_view_serves_on_loopback_and_stops_by_itself(short_run: Path) -> None:
     port = free_port()
     proc = subprocess.Popen([sys.executable, "-m", "modelctl", "view", str(short_run),
-                             "--port", str(port), "--for", "3"], stdout=subprocess.PIPE,
+                             "--port", str(port), "--for", "1"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     line = proc.stdout.readline()  # type: ignore[union-attr]
     assert f"http://127.0.0.1:{port}/" in line

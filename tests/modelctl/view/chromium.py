@@ -16,7 +16,7 @@ import urllib.request
 from typing import Any
 
 FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
-         "--disable-background-networking", "--window-size=1280,800",
+         "--disable-background-networking", "--window-size=1024,640",
          "--remote-debugging-port=0", "--remote-allow-origins=*")
 
 
@@ -80,7 +80,9 @@ class Chromium:
         return r["result"].get("value")
 
     def screenshot(self) -> bytes:
-        return base64.b64decode(self.call("Page.captureScreenshot", format="png")["data"])
+        """The page as PNG, as it is now (not waiting for the next frame)."""
+        return base64.b64decode(self.call("Page.captureScreenshot", format="png",
+                                          optimizeForSpeed=True)["data"])
 
     def close(self) -> None:
         ws = getattr(self, "_ws", None)

@@ -23,7 +23,8 @@ pytestmark = pytest.mark.skipif(
     reason="no chromium on this machine (Debian: apt-get install chromium; .ci/run installs "
     "it); the browser test cannot run")
 
-#: pixels of the arm's colour a rendered arm covers at the default camera (about 6500 seen)
+#: pixels of the arm's colour a rendered arm covers at the default camera (3000-3800 seen
+#: in the 1024×640 window; 0 before the scene is drawn)
 MIN_ARM_PIXELS = 1500
 
 
@@ -87,7 +88,7 @@ def test_the_replay_renders_the_arm_in_chromium(short_run: Path, tmp_path: Path)
                 pixels, colours = arm_pixels(png)
                 if pixels >= MIN_ARM_PIXELS:
                     break
-                time.sleep(0.5)
+                time.sleep(0.3)
             (tmp_path / "replay.png").write_bytes(png)
             assert colours > 100, f"blank page? {colours} colours ({tmp_path / 'replay.png'})"
             assert pixels >= MIN_ARM_PIXELS, f"{pixels} arm pixels ({tmp_path / 'replay.png'})"
