@@ -18,7 +18,8 @@ from modelctl.seams import DeviceError
 #: Modules of this package that each add one or more sub-commands.
 COMMANDS: tuple[str, ...] = ("validate", "kin", "guard", "verify_spheres", "spheres",
                                "sim_arm", "monitor", "strategies", "teleop", "arm", "stats",
-                               "study", "plot", "experiment", "operator", "certs")
+                               "study", "plot", "experiment", "operator", "certs", "view",
+                               "export")
 
 
 class _Parser(argparse.ArgumentParser):
