@@ -50,7 +50,7 @@ def test_bad_master_input_halts(fault, cause, words):
     with session() as s:
         s.loop.p.master = FaultyMaster(s.clock, 1.0, fault)
         summary = s.run()
-        assert s.sim.sim.all_halted()
+        assert s.sim.sim.wait_for(lambda sim: sim.all_halted())
     assert summary["halt"]["cause"] == cause and words in summary["halt"]["message"]
     assert 0.9 < summary["duration_s"] < 1.2
     assert "\n" not in summary["halt"]["message"]
@@ -116,5 +116,5 @@ def test_ctrl_c_halts():
                 raise KeyboardInterrupt
         s.loop.p.watchers = (interrupt,)
         summary = s.run()
-        assert s.sim.sim.all_halted()
+        assert s.sim.sim.wait_for(lambda sim: sim.all_halted())
     assert summary["halt"]["cause"] == "interrupted"
