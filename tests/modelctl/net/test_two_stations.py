@@ -1,6 +1,7 @@
 """The two stations as two processes on loopback, against the simulated arm: the scripted
 operator at the operator's station sees the arm only through the state the arm's station
-publishes, and drives it through the link."""
+publishes, and drives it through the link, until the three red wires are cut (about 75 s
+of real time)."""
 
 from __future__ import annotations
 
@@ -18,8 +19,8 @@ from .conftest import free_port
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
-#: loop time of the arm's session, s (the whole task takes minutes in real time)
-DURATION = 20.0
+#: the longest the arm's session may take, s (the task takes about 75 s in real time)
+DURATION = 300.0
 
 
 def test_two_processes_scripted_operator(tmp_path: Path) -> None:
@@ -51,7 +52,8 @@ def test_two_processes_scripted_operator(tmp_path: Path) -> None:
     s = json.loads(arm_out)
     o = json.loads(op_out)
     # the arm's session: followed the operator over the link, safely, to its end
-    assert s["end"] == "duration" and s["halt"] is None
+    assert s["end"] == "task_finished" and s["halt"] is None
+    assert (s["wires_cut"], s["wrong_wires_cut"], s["stations_lost"]) == (3, 0, 0)
     assert s["unsafe_commands"] == 0 and s["commands_judged_by_monitor"] > 1000
     judged = sum(v for k, v in s["status_counts"].items() if k != "released")
     assert judged > 0.3 * s["cycles"]
@@ -60,7 +62,7 @@ def test_two_processes_scripted_operator(tmp_path: Path) -> None:
     assert n["clock_offset_ms"] is not None and abs(n["clock_offset_ms"]) < 20.0
     # the operator's station: saw the arm's state, stopped at the arm's end
     assert o["stopped"] == "arm_ended" and o["states_received"] > 0.5 * s["cycles"]
-    assert o["arm_end"]["end"] == "duration"
+    assert o["arm_end"]["end"] == "task_finished"
     assert o["arm_end"]["wires_cut"] == s["wires_cut"]
     # the cutter went where the operator took it: the run's measured tip moved
     run = Path(s["run_dir"])
