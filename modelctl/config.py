@@ -9,7 +9,6 @@ key and the fix.
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,7 +16,7 @@ from typing import Any
 
 from modelctl.errors import ConfigError
 from modelctl.safety.settings import SAFETY_SECTIONS, read_safety
-from modelctl.tomltable import Table
+from modelctl.tomltable import Table, check_sections, read_toml
 
 #: the typed table reader under its former name (other modules import it from here)
 _Table = Table
@@ -139,16 +138,8 @@ def load_config(urdf: str | Path, required: bool = False) -> RobotConfig:
                               f"'modelctl spheres fit --urdf {Path(urdf)}' to create one, or "
                               "copy urdf/schunk_5dof.toml there and edit it")
         return RobotConfig(path=None)
-    try:
-        with path.open("rb") as fh:
-            raw: dict[str, Any] = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML ({exc}); fix the file") from None
-    known = known_sections()
-    unknown = sorted(set(raw) - set(known))
-    if unknown:
-        raise ConfigError(f"{path}: unknown section(s) [{'], ['.join(unknown)}]; "
-                          f"known: [{'], ['.join(known)}]")
+    raw = read_toml(path)
+    check_sections(path, raw, known_sections())
     model = _model_section(path, raw.get("model", {}))
     values = {g.attribute: g.read(path, raw, model) for g in SECTION_GROUPS}
     return RobotConfig(path=path, model=model, **values)

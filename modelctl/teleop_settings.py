@@ -14,12 +14,12 @@ is not a table is one :class:`~modelctl.errors.ConfigError` line naming the file
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from modelctl.errors import ConfigError
+from modelctl.tomltable import check_sections, read_toml
 
 #: the sections a teleoperation settings file may have
 SECTIONS = ("smoothing", "strategy", "loop", "master", "scene")
@@ -62,17 +62,8 @@ def load_teleop_settings(urdf: str | Path, required: bool = False) -> TeleopSett
             raise ConfigError(f"{path}: no teleoperation settings beside the URDF; copy "
                               "urdf/schunk_5dof.teleop.toml there and edit it")
         return TeleopSettings(path=None)
-    try:
-        with path.open("rb") as fh:
-            raw: dict[str, Any] = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML ({exc}); fix the file") from None
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot be read ({exc.strerror}); check the file") from None
-    unknown = sorted(set(raw) - set(SECTIONS))
-    if unknown:
-        raise ConfigError(f"{path}: unknown section(s) [{'], ['.join(unknown)}]; "
-                          f"known: [{'], ['.join(SECTIONS)}]")
+    raw = read_toml(path)
+    check_sections(path, raw, SECTIONS)
     for name in SECTIONS:
         if name in raw and not isinstance(raw[name], dict):
             raise ConfigError(f"{path}: {name} must be a table ([{name}]), "

@@ -8,6 +8,7 @@ calls :meth:`Table.done` to reject keys nobody asked for.
 from __future__ import annotations
 
 import math
+import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -111,3 +112,26 @@ class Table:
         if extra:
             raise ConfigError(f"{self.path}: [{self.section}] has unknown key(s) {', '.join(extra)}"
                               f"; known: {', '.join(sorted(self.used))}")
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """The parsed TOML file at ``path``; a syntax error or an unreadable file is one
+    :class:`ConfigError` line naming the file."""
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc}); fix the file") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot be read ({exc.strerror}); check the file") from None
+
+
+def check_sections(path: Path, raw: dict[str, Any], known: tuple[str, ...] | list[str],
+                   shown: str | None = None) -> None:
+    """Unknown top-level sections of ``raw`` are one :class:`ConfigError` line."""
+    unknown = sorted(set(raw) - set(known))
+    if unknown:
+        listed = shown or f"[{'], ['.join(known)}]"
+        raise ConfigError(f"{path}: unknown section(s) [{'], ['.join(unknown)}]; "
+                          f"known: {listed}")
+

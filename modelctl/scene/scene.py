@@ -8,15 +8,15 @@ cut, stations lost) lives in :class:`modelctl.scene.task.TaskState`.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from modelctl.config import _Table
 from modelctl.errors import ConfigError
 from modelctl.scene.obstacle import Box
 from modelctl.scene.station import Station, StationSpec
+from modelctl.tomltable import Table as _Table
+from modelctl.tomltable import check_sections, read_toml
 
 
 def scene_path_for(urdf: str | Path) -> Path:
@@ -58,15 +58,8 @@ class Scene:
         if not path.exists():
             raise ConfigError(f"{path}: no such scene file; give --scene PATH or copy "
                               "urdf/schunk_5dof.scene.toml beside your URDF")
-        try:
-            with path.open("rb") as fh:
-                raw: dict[str, Any] = tomllib.load(fh)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{path}: not valid TOML ({exc}); fix the file") from None
-        unknown = sorted(set(raw) - {"task", "station"})
-        if unknown:
-            raise ConfigError(f"{path}: unknown section(s) [{'], ['.join(unknown)}]; "
-                              "known: [task], [[station]]")
+        raw = read_toml(path)
+        check_sections(path, raw, ("task", "station"), "[task], [[station]]")
         task = _Table(path, "task", raw.get("task", {}))
         tolerance = task.number_or("cut_tolerance", 0.012, positive=True)
         margin = task.number_or("station_margin", 0.005, minimum=0.0)
