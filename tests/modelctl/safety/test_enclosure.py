@@ -23,8 +23,8 @@ from modelctl.safety.geometry import Primitive, primitives
 from modelctl.safety.spheres import SphereModel
 
 # the J1 module's flat-top cover (issue 10, part 4; was radius 0.065 by eq. 8.1)
-J1_ENTRY = ('link = "base_link"\ncentres = [[0.0, 0.0, 0.011], [0.0, 0.0, 0.0922]]\n'
-            'radii = [0.0600, 0.0901]')
+J1_ENTRY = ('link = "base_link"\ncentres = [[0.0, 0.0, 0.014], [0.0, 0.0, 0.094]]\n'
+            'radii = [0.0600, 0.0888]')
 J1_SHRUNK = ('link = "base_link"\ncentres = [[0.0, 0.0, 0.0289], [0.0, 0.0, 0.08], '
              '[0.0, 0.0, 0.1311]]\nradius = 0.030')
 
@@ -145,5 +145,6 @@ def test_geometry_without_its_own_entry_is_caught(tmp_path, urdf_dir):
     model, spheres = sphere_model(variant(tmp_path, urdf_dir, entry, ""))
     results = {r.name: r for r in check_enclosure(model, spheres)}
     assert results["link5/cutter"].status == "not enclosed"
-    assert results["link5/cutter"].spheres == 4
+    # link5 keeps the F/T sensor's 1, the tool box's 4 and the fingers' 2 spheres
+    assert results["link5/cutter"].spheres == 1 + 4 + 2
     assert math.isfinite(results["link5/cutter"].slack)

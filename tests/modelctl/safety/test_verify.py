@@ -15,8 +15,8 @@ from modelctl.safety.spheres import SphereModel, body_names, neighbours
 from modelctl.safety.verify import AGREE, ExactGeometry, crosscheck, verify
 
 # the J1 module's flat-top cover (issue 10, part 4; was radius 0.065 by eq. 8.1)
-J1_ENTRY = ('link = "base_link"\ncentres = [[0.0, 0.0, 0.011], [0.0, 0.0, 0.0922]]\n'
-            'radii = [0.0600, 0.0901]')
+J1_ENTRY = ('link = "base_link"\ncentres = [[0.0, 0.0, 0.014], [0.0, 0.0, 0.094]]\n'
+            'radii = [0.0600, 0.0888]')
 #: the covering's own centres for the J1 module, with radius 0.030 < the module's 0.056
 J1_SHRUNK = ('link = "base_link"\ncentres = [[0.0, 0.0, 0.0289], [0.0, 0.0, 0.08], '
              '[0.0, 0.0, 0.1311]]\nradius = 0.030')
