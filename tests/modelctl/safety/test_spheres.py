@@ -40,10 +40,10 @@ def test_sphere_count_follows_eq_8_1(spheres):
     assert counts["link1/j2_housing"] == count(0.163, 0.056, 0.060) == 6
     assert counts["link4/prl60"] == count(0.137, 0.040, 0.050) == 3
     assert counts["link5/cutter"] == count(0.112, math.hypot(0.015, 0.008), 0.024) == 5
-    # the tool box: four quarter-box spheres instead of the thesis's one, the fingers two
-    # half-box spheres instead of the eq. 8.1 stack (issue 10, part 4: fewer false alarms)
+    # the tool box: four quarter-box spheres instead of the thesis's one (issue 10, part 4:
+    # fewer false alarms)
     assert counts["link5/gripper_body"] == 4
-    assert counts["link5/fingers"] == 2
+    assert counts["link5/fingers"] == count(0.082, math.hypot(0.03515, 0.015), 0.052) == 2
     assert counts["link3/link3_tube"] == count(0.080, 0.045, 0.050) == 3
     assert sum(counts.values()) == spheres.size
 
