@@ -1,0 +1,318 @@
+"""The Omni master against a fake ``pyOpenHaptics`` (the real one needs libHD.so and a device).
+
+The fake has the functions and the threading of the real wrapper (device-facts §4.5):
+``hd_device.HapticDevice(callback=…, device_name=…, scheduler_type=…)`` starts a scheduler
+thread that calls the callback (made by ``hd_callback.hd_callback``) every ≈ 0.2 ms until
+``close()`` stops the scheduler and disables the device; ``hd.get_joints()`` and
+``hd.get_gimbals()`` return ctypes ``c_double * 3`` arrays, ``hd.get_buttons()`` an int.
+(In the tearing test the gimbals come as a sequence that yields the GIL on every read.)
+"""
+
+from __future__ import annotations
+
+import ctypes
+import sys
+import threading
+import time
+import types
+
+import numpy as np
+import pytest
+
+from hardware.masters import MasterError, MasterInputError, MasterUnavailableError, OmniMaster
+from hardware.masters.omni import import_openhaptics
+from modelctl.seams import CUT, DEADMAN, DeviceError, Master
+
+Vec3 = ctypes.c_double * 3
+
+
+class YieldingVec:
+    """Three angles whose every element read gives the other threads a turn (time.sleep(0)),
+    so that a copy of a reading that is not under the lock would be torn."""
+
+    def __init__(self, values: list[float]) -> None:
+        self.values = list(values)
+
+    def __getitem__(self, i: int) -> float:
+        time.sleep(0)
+        return self.values[i]
+
+
+class FakeDevice:
+    """The device's state, advanced by the scheduler thread once per servo tick."""
+
+    def __init__(self) -> None:
+        self.tick = 0
+        self.joints = [0.0, 0.0, 0.0]
+        self.gimbals = [0.0, 0.0, 0.0]
+        self.buttons = 0
+        self.pattern = False          # every tick k: all six angles = k, buttons = k & 3
+        self.fail_after: int | None = None
+        self.calls: list[str] = []
+        self.schedule = True          # False: the scheduler never calls back
+        self.handle: int | None = 0
+        self.raise_on_open: Exception | None = None
+
+    def advance(self) -> None:
+        self.tick += 1
+        if self.pattern:
+            k = float(self.tick)
+            self.joints = [k, k, k]
+            self.gimbals = [k, k, k]
+            self.buttons = self.tick & 3
+
+
+def make_fake(dev: FakeDevice) -> dict[str, types.ModuleType]:
+    pkg = types.ModuleType("pyOpenHaptics")
+    hd = types.ModuleType("pyOpenHaptics.hd")
+    hd_device = types.ModuleType("pyOpenHaptics.hd_device")
+    hd_callback = types.ModuleType("pyOpenHaptics.hd_callback")
+    hd.HD_BAD_HANDLE = 0xFFFFFFFF
+
+    def check() -> None:
+        if dev.fail_after is not None and dev.tick > dev.fail_after:
+            raise RuntimeError("HD_COMM_ERROR\n  device unplugged")
+
+    def get_joints():
+        check()
+        return Vec3(*dev.joints)
+
+    def get_gimbals():
+        return YieldingVec(dev.gimbals) if dev.pattern else Vec3(*dev.gimbals)
+
+    def get_buttons():
+        return dev.buttons
+
+    def stop_scheduler():
+        dev.calls.append("stop_scheduler")
+        dev.stop.set()
+        dev.thread.join(timeout=2.0)
+
+    def close_device(handle):
+        dev.calls.append(f"close_device {handle}")
+
+    hd.get_joints, hd.get_gimbals, hd.get_buttons = get_joints, get_gimbals, get_buttons
+    hd.stop_scheduler, hd.close_device = stop_scheduler, close_device
+
+    def decorator(fn):
+        def wrapped():
+            fn()
+            return 1                                         # HD_CALLBACK_CONTINUE
+        wrapped.decorated = True
+        return wrapped
+
+    hd_callback.hd_callback = decorator
+
+    class HapticDevice:
+        def __init__(self, callback, device_name="Default Device", scheduler_type="async"):
+            dev.calls.append(f"open {device_name} {scheduler_type}")
+            assert getattr(callback, "decorated", False), "the callback must be hd_callback'd"
+            if dev.raise_on_open is not None:
+                raise dev.raise_on_open
+            self.id = dev.handle
+            dev.stop = threading.Event()
+
+            def scheduler():
+                while not dev.stop.is_set():
+                    dev.advance()
+                    if dev.schedule:
+                        callback()
+                    time.sleep(0.0002)
+
+            dev.thread = threading.Thread(target=scheduler, daemon=True)
+            dev.thread.start()
+
+        def close(self):
+            hd.stop_scheduler()
+            hd.close_device(self.id)
+
+    hd_device.HapticDevice = HapticDevice
+    pkg.hd, pkg.hd_device, pkg.hd_callback = hd, hd_device, hd_callback
+    return {"pyOpenHaptics": pkg, "pyOpenHaptics.hd": hd,
+            "pyOpenHaptics.hd_device": hd_device, "pyOpenHaptics.hd_callback": hd_callback}
+
+
+class TickClock:
+    """A clock that reads the device's tick: a reading's time tells which tick it is from."""
+
+    def __init__(self, dev: FakeDevice) -> None:
+        self.dev = dev
+
+    def now(self) -> float:
+        return self.dev.tick * 1e-3
+
+    def sleep(self, seconds: float) -> None: ...
+
+    def sleep_until(self, t: float) -> None: ...
+
+
+@pytest.fixture
+def dev(monkeypatch):
+    d = FakeDevice()
+    for name, module in make_fake(d).items():
+        monkeypatch.setitem(sys.modules, name, module)
+    yield d
+    if getattr(d, "stop", None) is not None:
+        d.stop.set()
+        d.thread.join(timeout=2.0)
+
+
+def wait_for(pred, timeout=2.0):
+    end = time.monotonic() + timeout
+    while not pred():
+        assert time.monotonic() < end, "timed out"
+        time.sleep(0.001)
+
+
+def test_reads_joints_gimbals_buttons(dev):
+    dev.joints, dev.gimbals, dev.buttons = [0.1, 0.2, -0.3], [0.4, 0.5, 0.6], DEADMAN
+    m = OmniMaster(TickClock(dev), device_name="Left Omni")
+    try:
+        assert isinstance(m, Master) and m.n_joints == 6
+        assert dev.calls[0] == "open Left Omni async"
+        s = m.read()
+        np.testing.assert_array_equal(s.joints, [0.1, 0.2, -0.3, 0.4, 0.5, 0.6])
+        assert s.deadman and not s.cut
+        dev.buttons = DEADMAN | CUT
+        wait_for(lambda: m.read().buttons == DEADMAN | CUT)
+    finally:
+        m.close()
+
+
+def test_read_returns_the_newest_reading_with_its_servo_timestamp(dev):
+    m = OmniMaster(TickClock(dev))
+    try:
+        n = m.samples
+        wait_for(lambda: m.samples > n + 20)
+        s = m.read()
+        assert s.time <= dev.tick * 1e-3 and s.time >= (dev.tick - 50) * 1e-3
+    finally:
+        m.close()
+
+
+def test_readings_are_copied_whole_under_the_lock(dev):
+    """Every reading comes from one servo tick: six angles, buttons and time agree. The
+    threads switch every few microseconds here, so that a torn copy would show."""
+    dev.pattern = True
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-5)
+    m = OmniMaster(TickClock(dev))
+    try:
+        seen = set()
+        end = time.monotonic() + 0.3
+        while time.monotonic() < end:
+            s = m.read()
+            k = s.joints[0]
+            assert np.all(s.joints == k), s.joints
+            assert s.time == k * 1e-3 and s.buttons == int(k) & 3
+            seen.add(k)
+        assert len(seen) > 10                         # it did read many different ticks
+    finally:
+        sys.setswitchinterval(interval)
+        m.close()
+
+
+def test_relative_elbow_and_gimbal_mapping(dev):
+    dev.joints, dev.gimbals = [0.0, 0.2618, -0.6283], [0.1, 0.2, 0.3]   # inkwell, relative
+    m = OmniMaster(TickClock(dev), elbow="relative", gimbal_scale=(1, -1, 1),
+                   gimbal_offset=(0.5, 0.0, -0.5))
+    try:
+        np.testing.assert_allclose(m.read().joints,
+                                   [0.0, 0.2618, -0.3665, 0.6, -0.2, -0.2], atol=1e-12)
+        np.testing.assert_allclose(m.read().joints[2], -0.3665, atol=1e-12)   # not twice
+    finally:
+        m.close()
+    a = OmniMaster(TickClock(dev), elbow="absolute")
+    try:
+        assert a.read().joints[2] == -0.6283
+    finally:
+        a.close()
+
+
+def test_close_stops_the_scheduler_and_closes_the_device(dev):
+    dev.handle = 7
+    m = OmniMaster(TickClock(dev))
+    m.close()
+    assert dev.calls[-2:] == ["stop_scheduler", "close_device 7"]
+    assert not dev.thread.is_alive()
+    n = m.samples
+    time.sleep(0.01)
+    assert m.samples == n                           # no callback after close
+    m.close()                                       # twice is harmless
+    assert dev.calls.count("stop_scheduler") == 1
+
+
+def test_a_fault_in_the_servo_callback_is_raised_by_read(dev):
+    dev.fail_after = 30
+    m = OmniMaster(TickClock(dev))
+    try:
+        wait_for(lambda: dev.tick > 40)
+        with pytest.raises(MasterError, match=r"servo callback \(RuntimeError: HD_COMM_ERROR "
+                                              r"device unplugged\)") as info:
+            m.read()
+        assert "\n" not in str(info.value)
+    finally:
+        m.close()
+
+
+def test_no_first_reading_is_an_error_and_closes(dev):
+    dev.schedule = False
+    with pytest.raises(MasterUnavailableError, match=r"no servo callback within 0\.05 s"):
+        OmniMaster(TickClock(dev), first_reading_timeout=0.05)
+    assert dev.calls[-1] == "close_device 0"
+    assert not dev.thread.is_alive()
+
+
+@pytest.mark.parametrize("handle", [None, 0xFFFFFFFF])
+def test_a_bad_handle_is_an_error(dev, handle):
+    dev.handle = handle
+    with pytest.raises(MasterUnavailableError, match="gave no device handle"):
+        OmniMaster(TickClock(dev))
+    assert "stop_scheduler" in dev.calls
+
+
+def test_open_failure_is_one_line(dev):
+    dev.raise_on_open = SystemError("HD_DEVICE_FAULT\n(0x0101)")
+    with pytest.raises(MasterUnavailableError,
+                       match=r"could not open the device \(SystemError: HD_DEVICE_FAULT "
+                             r"\(0x0101\)\); check the cable") as info:
+        OmniMaster(TickClock(dev))
+    assert "\n" not in str(info.value)
+
+
+def test_bad_options(dev):
+    with pytest.raises(MasterInputError, match="elbow='rel'"):
+        OmniMaster(TickClock(dev), elbow="rel")
+    with pytest.raises(MasterInputError, match="3 finite numbers"):
+        OmniMaster(TickClock(dev), gimbal_offset=(0.0, np.nan, 0.0))
+    assert dev.calls == []                          # the device was not opened
+
+
+def test_missing_package_says_what_to_install(monkeypatch):
+    monkeypatch.setitem(sys.modules, "pyOpenHaptics", None)     # import raises ImportError
+    with pytest.raises(MasterUnavailableError) as info:
+        import_openhaptics()
+    msg = str(info.value)
+    assert "pyOpenHaptics is missing" in msg and "pip install modelctl[omni]" in msg
+    assert "OpenHaptics runtime (libHD.so)" in msg and "\n" not in msg
+    assert isinstance(info.value, DeviceError)
+
+
+def test_missing_libhd_says_what_to_install(monkeypatch, tmp_path):
+    """A real import of a package that, like pyOpenHaptics, loads libHD.so at import."""
+    pkg = tmp_path / "pyOpenHaptics"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "hd.py").write_text(
+        "raise OSError('libHD.so: cannot open shared object file:\\n No such file')\n")
+    for name in [n for n in sys.modules if n.startswith("pyOpenHaptics")]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(MasterUnavailableError,
+                       match=r"cannot load the OpenHaptics library \(libHD.so: cannot open "
+                             r"shared object file: No such file\); install the OpenHaptics "
+                             r"runtime") as info:
+        OmniMaster(TickClock(FakeDevice()))
+    assert "\n" not in str(info.value)
+    for name in [n for n in sys.modules if n.startswith("pyOpenHaptics")]:
+        monkeypatch.delitem(sys.modules, name)
