@@ -175,7 +175,7 @@ class ReplayMaster:
         if self._start is None:
             self._start = now
         s = self._state
-        elapsed = now - self._start
+        elapsed = max(now - self._start, 0.0)       # a clock never runs back; be sure
         if elapsed >= self.duration:
             if self.loop and self.duration > 0:
                 elapsed = math.fmod(elapsed, self.duration)
