@@ -147,7 +147,9 @@ class OmniMaster:
                 f"Phantom Omni {device_name!r}: no servo callback within "
                 f"{first_reading_timeout:g} s after opening; the OpenHaptics scheduler did not "
                 "start (check the device in Touch Diagnostic)")
-        self._raise_fault()
+        if self._fault is not None:
+            self.close()
+            self._raise_fault()
 
     # -- the servo thread -----------------------------------------------------------------
     def _servo_step(self) -> None:

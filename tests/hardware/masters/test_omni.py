@@ -255,6 +255,13 @@ def test_a_fault_in_the_servo_callback_is_raised_by_read(dev):
         m.close()
 
 
+def test_a_fault_in_the_first_callback_is_raised_at_open_and_closes(dev):
+    dev.fail_after = 0
+    with pytest.raises(MasterError, match="HD_COMM_ERROR"):
+        OmniMaster(TickClock(dev))
+    assert dev.calls[-2:] == ["stop_scheduler", "close_device 0"]
+
+
 def test_no_first_reading_is_an_error_and_closes(dev):
     dev.schedule = False
     with pytest.raises(MasterUnavailableError, match=r"no servo callback within 0\.05 s"):
