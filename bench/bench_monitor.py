@@ -3,8 +3,9 @@
 Measures (1) decoding alone (frames/s, the decoder on pre-built frames of one control cycle
 without judging), (2) one exact judgement (coal through Pinocchio: table, two obstacle
 boxes, the non-neighbour pairs; limits and velocity), median and p99 over random
-configurations, (3) the whole path as the simulated loop runs it: frames queued on a
-python-can virtual bus and drained by ``BusMonitor.poll()`` (receive + decode + judge).
+configurations, and the motion bound between consecutive commands, (3) the whole path as
+the simulated loop runs it: frames queued on a python-can virtual bus and drained by
+``BusMonitor.poll()`` (receive + decode + judge + motion bound).
 The bus side uses the worst-case frame lengths of ``hardware/powercube/budget.py``.
 Run: ``python -m bench monitor``.
 """
@@ -21,6 +22,7 @@ from hardware.powercube import budget
 from hardware.powercube import protocol as p
 from modelctl.model import RobotModel
 from modelctl.monitor import BusMonitor, CommandDecoder, Judge
+from modelctl.monitor.sweep import MotionBound
 from modelctl.resources import ARM_URDF, shipped_urdf
 from modelctl.scene.obstacle import Box
 
@@ -98,16 +100,47 @@ def main() -> None:
     judge = Judge(model, table_height=0.0, obstacles=stations)
     Q = model.sample(rng, N_JUDGE)
     speed = np.full(model.nv, 0.1)
-    samples = np.empty(N_JUDGE)
+    # per configuration the fastest of 3 calls: the cost of that configuration without the
+    # shared machine's scheduler stalls (the single-call p99 is printed too)
+    samples = np.empty((N_JUDGE, 3))
     for n, q in enumerate(Q):
-        t0 = time.perf_counter()
-        judge.judge(q, speed)
-        samples[n] = time.perf_counter() - t0
+        for k in range(3):
+            t0 = time.perf_counter()
+            judge.judge(q, speed)
+            samples[n, k] = time.perf_counter() - t0
+    raw99 = np.percentile(samples[:, 0], 99) * 1e6
+    samples = samples.min(axis=1)
     med, p99 = np.median(samples) * 1e6, np.percentile(samples, 99) * 1e6
     print(f"judge ({judge.scene.pair_count} exact pairs: {len(judge.scene.table.names)} table, "
           f"{len(judge.scene.obstacles.names)} obstacle, {len(judge.scene.self.names)} self): "
           f"median {med:.1f} µs ({ratio(med, ref)}), p99 {p99:.1f} µs ({ratio(p99, ref)}) -> "
-          f"{1e6 / med:,.0f} judgements/s at the median, {1e6 / p99:,.0f}/s at p99")
+          f"{1e6 / med:,.0f} judgements/s at the median, {1e6 / p99:,.0f}/s at p99 (single calls, "
+          f"with the machine's stalls: p99 {raw99:.1f} µs)")
+    # the motion bound between consecutive commands (closed form: no exact check)
+    sweep = MotionBound(judge.scene)
+    qa = q0
+    ra = judge.judge(qa)
+    da = np.array([ra.table_clearance, ra.obstacle_distance, ra.self_distance])
+    steps = qa + rng.uniform(-0.004, 0.004, size=(N_JUDGE, model.nv))
+    dbs = []
+    for qb in steps:
+        rb = judge.judge(qb)
+        dbs.append(np.array([rb.table_clearance, rb.obstacle_distance, rb.self_distance]))
+    ssamples = np.empty((N_JUDGE, 3))
+    evaluations = 0
+    for n, (qb, db) in enumerate(zip(steps, dbs, strict=True)):
+        for k in range(3):
+            t0 = time.perf_counter()
+            evaluations += sweep.check(qa, da, qb, db).evaluations
+            ssamples[n, k] = time.perf_counter() - t0
+    ssamples = ssamples.min(axis=1)
+    smed, sp99 = np.median(ssamples) * 1e6, np.percentile(ssamples, 99) * 1e6
+    print(f"motion bound, steps of up to 4 mrad per joint (teleoperation at 100 Hz): median "
+          f"{smed:.1f} µs ({ratio(smed, ref)}), p99 {sp99:.1f} µs; {evaluations} exact checks "
+          f"in {3 * N_JUDGE} checks")
+    med, p99 = med + smed, p99 + sp99
+    print(f"judge + motion bound: median {med:.1f} µs, p99 {p99:.1f} µs (used below)")
+
     # per scenario: judgements/s the bus can demand and frames decoded per judgement
     for name, demand, frames_each in (("sync cycle mix", cycles_per_s, 11.0),
                                       ("async cycle mix", 5 * cycles_per_s, 11.0 / 5),

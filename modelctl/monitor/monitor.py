@@ -43,6 +43,7 @@ from hardware.powercube import protocol as p
 from modelctl.model import RobotModel
 from modelctl.monitor.decoder import CommandDecoder, Mode
 from modelctl.monitor.judge import Judge
+from modelctl.monitor.sweep import MotionBound
 from modelctl.scene.obstacle import Box
 
 log = logging.getLogger(__name__)
@@ -84,6 +85,8 @@ class BusMonitor:
                  joint_map: JointMap | None = None, halt_on_violation: bool = True,
                  contact_tolerance: float = 0.0, limit_tolerance: float = 1e-3,
                  velocity_tolerance: float = 0.05, velocity_horizon: float = 0.05,
+                 sweep: bool = True, sweep_resolution: float = 1e-4,
+                 max_sweep_evaluations: int = 100,
                  on_violation: Callable[[Violation], Any] | None = None) -> None:
         self.decoder = CommandDecoder(joint_ids)
         n = self.decoder.n
@@ -98,6 +101,9 @@ class BusMonitor:
         self.judge = Judge(model, table_height=table_height, obstacles=obstacles,
                            contact_tolerance=contact_tolerance, limit_tolerance=limit_tolerance,
                            velocity_tolerance=velocity_tolerance)
+        self.sweep = (MotionBound(self.judge.scene, tolerance=contact_tolerance,
+                                  resolution=sweep_resolution,
+                                  max_evaluations=max_sweep_evaluations) if sweep else None)
         self.joint_map = joint_map
         self.halt_on_violation = halt_on_violation
         self.velocity_horizon = velocity_horizon
@@ -108,6 +114,12 @@ class BusMonitor:
         self._ref = np.zeros(n)
         self._speed = np.full(n, np.nan)
         self._delta = np.zeros(n)
+        self._q_prev = np.zeros(model.nv)
+        self._d_prev = np.zeros(3)
+        self._d_new = np.zeros(3)
+        self._prev_epoch: tuple[int, int] | None = None
+        #: exact evaluations spent certifying the motion between judged commands
+        self.sweep_evaluations = 0
         #: judged configurations, unsafe ones, configurations with an unknown joint
         self.commands_judged = 0
         self.unsafe_commands = 0
@@ -142,7 +154,8 @@ class BusMonitor:
             "frames": d.frames, "commands": d.commands, "commands_judged": self.commands_judged,
             "unsafe_commands": self.unsafe_commands, "incomplete": self.incomplete,
             "ignored_while_halted": d.ignored_while_halted, "halts_sent": self.halts_sent,
-            "halt_failures": self.halt_failures, "halts_seen": d.halts, "resets_seen": d.resets,
+            "halt_failures": self.halt_failures, "sweep_evaluations": self.sweep_evaluations,
+            "halts_seen": d.halts, "resets_seen": d.resets,
             "start_broadcasts": d.starts, "foreign_frames": d.foreign,
             "malformed_frames": d.malformed,
             "min_table_clearance_m": num(self.min_table_clearance),
@@ -269,6 +282,18 @@ class BusMonitor:
         self.commands_judged += 1
         r = self.judge.judge(q, self._speed)
         d.mark_judged()
+        self._d_new[:] = (r.table_clearance, r.obstacle_distance, r.self_distance)
+        tol = self.judge.contact_tolerance
+        if self.sweep is not None and (self._d_new > tol).all():
+            start = self._start()
+            if start is not None:
+                sr = self.sweep.check(start, self._d_prev, q, self._d_new)
+                self.sweep_evaluations += sr.evaluations
+                if not sr.safe:
+                    reasons.append(sr.reason)
+        self._q_prev[:] = q
+        self._d_prev[:] = self._d_new
+        self._prev_epoch = (d.halts, d.resets)
         if r.table_clearance < self.min_table_clearance:
             self.min_table_clearance, self.min_table_pair = r.table_clearance, r.table_pair
         if r.self_distance < self.min_self_distance:
@@ -279,6 +304,22 @@ class BusMonitor:
         if r.safe and not reasons:
             return
         self._violation(t, [*r.reasons, *reasons], tuple(float(a) for a in q))
+
+    def _start(self) -> np.ndarray | None:
+        """Where the motion to the new command starts: the previous judged configuration,
+        or after a halt or reset the reported positions (None if one is unknown)."""
+        d = self.decoder
+        if self._prev_epoch == (d.halts, d.resets):
+            return self._q_prev
+        m = np.array(d.measured)
+        if not np.isfinite(m).all() or self.sweep is None:
+            return None
+        start = self.joint_map.to_model(m) if self.joint_map is not None else m
+        self.sweep.minima(start, self._d_prev)
+        self.sweep_evaluations += 1
+        if (self._d_prev <= self.judge.contact_tolerance).any():
+            return None  # it stands in contact already (reported when it was commanded)
+        return start
 
     def _violation(self, t: float, reasons: list[str], q: tuple[float, ...]) -> None:
         self.unsafe_commands += 1

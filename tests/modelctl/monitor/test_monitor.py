@@ -17,6 +17,7 @@ from hardware.powercube.sim import SimulatedArmSession, start_simulated_arm
 from modelctl.model import RobotModel
 from modelctl.monitor import BusMonitor
 from modelctl.monitor.judge import Judge
+from modelctl.scene.obstacle import Box
 
 IDS = (1, 2, 3, 4, 5)
 SAFE = np.array([0.0, -0.5, 0.5, 0.5, 0.0])
@@ -208,3 +209,30 @@ def test_background_thread(arm: RobotModel, session: SimulatedArmSession) -> Non
 def test_joint_count_must_match(arm: RobotModel, listener: can.BusABC) -> None:
     with pytest.raises(ValueError, match="joint module ids"):
         BusMonitor(listener, arm, joint_ids=(1, 2, 3), table_height=0.0)
+
+
+def test_the_motion_between_commands_is_judged(arm: RobotModel, channel: str,
+                                               sender: can.BusABC, listener: can.BusABC) -> None:
+    pose = np.eye(4)
+    pose[:3, 3] = (0.6, 0.0, 0.268)
+    station = Box("station", pose, np.array([0.1, 0.1, 0.1]))
+    other = can.Bus(interface="virtual", channel=channel)
+    try:
+        swept = BusMonitor(listener, arm, joint_ids=IDS, table_height=0.0, obstacles=[station])
+        targets_only = BusMonitor(other, arm, joint_ids=IDS, table_height=0.0,
+                                  obstacles=[station], sweep=False)
+        qa, qb = np.array([-0.8, 0, 0, 0, 0.0]), np.array([0.8, 0, 0, 0, 0.0])
+        _cycle(sender, qa)
+        _cycle(sender, qa + 0.002)  # a small step: certified without an exact check
+        for mon in (swept, targets_only):
+            mon.poll()
+            assert mon.unsafe_commands == 0 and mon.sweep_evaluations == 0
+        _cycle(sender, qb, t=4.0)  # 1.6 rad in 4 s: within the velocity limit
+        swept.poll()
+        targets_only.poll()
+        assert targets_only.unsafe_commands == 0  # both targets are free
+        assert swept.unsafe_commands == 1 and swept.sweep_evaluations > 0
+        assert "passes through contact" in swept.violations[0].reason
+        assert "obstacle 'station'" in swept.violations[0].reason
+    finally:
+        other.shutdown()
