@@ -10,7 +10,7 @@ model.
 from modelctl.monitor.collision import CollisionScene, moving_objects, non_neighbour_pairs
 from modelctl.monitor.decoder import CommandDecoder, Mode
 from modelctl.monitor.judge import Judge, Judgement
-from modelctl.monitor.monitor import BusMonitor, JointMap, Violation
+from modelctl.monitor.monitor import BusMonitor, JointMap, MonitorBusError, Violation
 
 __all__ = ["BusMonitor", "CollisionScene", "CommandDecoder", "JointMap", "Judge", "Judgement",
-           "Mode", "Violation", "moving_objects", "non_neighbour_pairs"]
+           "Mode", "MonitorBusError", "Violation", "moving_objects", "non_neighbour_pairs"]

@@ -45,11 +45,16 @@ from modelctl.monitor.decoder import CommandDecoder, Mode
 from modelctl.monitor.judge import Judge
 from modelctl.monitor.sweep import MotionBound
 from modelctl.scene.obstacle import Box
+from modelctl.seams import DeviceError
 
 log = logging.getLogger(__name__)
 
 #: violations kept in :attr:`BusMonitor.violations` (the count is unbounded)
 MAX_VIOLATIONS = 100
+
+
+class MonitorBusError(DeviceError):
+    """The monitor's bus failed while listening; the monitor tried to halt the arm."""
 
 
 class JointMap(Protocol):
@@ -188,10 +193,18 @@ class BusMonitor:
             count += 1
 
     def run(self, stop: threading.Event, timeout: float = 0.05) -> None:
-        """Handle frames until ``stop`` is set (blocking receive, ``timeout`` s each)."""
+        """Handle frames until ``stop`` is set (blocking receive, ``timeout`` s each). A
+        failing bus ends it with :class:`MonitorBusError` after an attempt to halt: a
+        monitor that cannot listen must not let the arm run unwatched."""
         recv = self.bus.recv
         while not stop.is_set():
-            msg = recv(timeout)
+            try:
+                msg = recv(timeout)
+            except (can.CanError, OSError) as exc:
+                self._halt()
+                raise MonitorBusError(f"bus monitor: receiving failed ({exc}); the arm was "
+                                      "sent HALT; check the adapter and restart the monitor"
+                                      ) from None
             if msg is not None:
                 self.handle(msg)
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import os
 import struct
+import threading
 import time
 from collections.abc import Iterator
 
@@ -15,7 +16,7 @@ import pytest
 from hardware.powercube import protocol as p
 from hardware.powercube.sim import SimulatedArmSession, start_simulated_arm
 from modelctl.model import RobotModel
-from modelctl.monitor import BusMonitor
+from modelctl.monitor import BusMonitor, MonitorBusError
 from modelctl.monitor.judge import Judge
 from modelctl.scene.obstacle import Box
 
@@ -236,3 +237,12 @@ def test_the_motion_between_commands_is_judged(arm: RobotModel, channel: str,
         assert "obstacle 'station'" in swept.violations[0].reason
     finally:
         other.shutdown()
+
+
+def test_a_failing_bus_ends_the_run_with_one_line(arm: RobotModel, channel: str) -> None:
+    bus = can.Bus(interface="virtual", channel=channel)
+    mon = BusMonitor(bus, arm, joint_ids=IDS, table_height=0.0)
+    bus.shutdown()
+    with pytest.raises(MonitorBusError, match="receiving failed"):
+        mon.run(threading.Event())
+    assert mon.halt_failures == 1 and mon.halts_sent == 0  # the HALT could not go out either
