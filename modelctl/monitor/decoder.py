@@ -91,6 +91,11 @@ class CommandDecoder:
         self.motion = [0] * n
         #: last position the module reported (ACK or position read), NaN if none
         self.measured = [_NAN] * n
+        #: bus time (s) of the frame that brought ``measured``, and of the latest command
+        self.measured_time = [_NAN] * n
+        self.command_time = [_NAN] * n
+        #: bus time of the frame being decoded
+        self.now = 0.0
         #: the last ACK answered the latest command (so ``measured`` is where it started)
         self.ack_fresh = [False] * n
         #: target of the module at the last judgement (the velocity reference), NaN if none
@@ -115,10 +120,12 @@ class CommandDecoder:
 
     # -- frames ------------------------------------------------------------------------------
 
-    def decode(self, arb: int, data: bytes | bytearray) -> bool:
-        """Take one standard data frame; True when a complete command is now on the bus
-        (see the module docstring) and the commanded configuration should be judged."""
+    def decode(self, arb: int, data: bytes | bytearray, t: float = 0.0) -> bool:
+        """Take one standard data frame received at bus time ``t`` (s); True when a complete
+        command is now on the bus (see the module docstring) and the commanded
+        configuration should be judged."""
         self.frames += 1
+        self.now = t
         if arb == p.ID_ALL:
             return self._broadcast(data)
         base = arb & p.ID_BASE_MASK
@@ -199,6 +206,7 @@ class CommandDecoder:
         elif mode is Mode.VELOCITY:
             self.velocity[i] = _F32(data, 2)[0]
         self.mode[i] = mode
+        self.command_time[i] = self.now
         self.motion[i] = motion
         self.ack_fresh[i] = False
         self.fresh[i] = True
@@ -216,12 +224,14 @@ class CommandDecoder:
         cmd = data[0]
         if cmd == p.Cmd.SET_MOVE and size >= 8 and p.is_extended(data[1]):
             self.measured[i] = _F32(data, 2)[0]
+            self.measured_time[i] = self.now
             if data[1] == self.motion[i]:
                 self.ack_fresh[i] = True
         elif cmd == p.Cmd.GET_PARAM:
             param = data[1]
             if param in (p.Param.ACT_FPOS, p.Param.ACT_FPOSSTATEDIO) and size >= 6:
                 self.measured[i] = _F32(data, 2)[0]
+                self.measured_time[i] = self.now
             else:
                 self._param(i, param, data, 2)
 
@@ -256,14 +266,19 @@ class CommandDecoder:
         for i in range(self.n):
             self._halt(i)
 
-    def position(self, i: int) -> float:
-        """Commanded position of module ``i``: its target, else (no target, velocity mode,
-        stopped) its last reported position; NaN if neither is known."""
-        if self.mode[i] in (Mode.STEP, Mode.RAMP):
+    def position(self, i: int, at: float, horizon: float = 0.0) -> float:
+        """Commanded position of module ``i`` at bus time ``at`` + ``horizon``: its target
+        (step, ramp); in velocity mode the last reported position advanced at the
+        commanded velocity from the later of the report and the command to ``at`` +
+        ``horizon``; otherwise (stopped) the last reported position; NaN if unknown."""
+        mode = self.mode[i]
+        if mode is Mode.STEP or mode is Mode.RAMP:
             return self.target[i]
-        t = self.target[i] if self.mode[i] is Mode.VELOCITY else _NAN
         m = self.measured[i]
-        return m if m == m else t
+        if mode is Mode.VELOCITY:
+            since = max(self.measured_time[i], self.command_time[i])
+            return m + self.velocity[i] * (max(0.0, at - since) + horizon)
+        return m
 
     def mark_judged(self) -> None:
         """The current commands have been judged: they become the velocity reference."""

@@ -14,16 +14,23 @@ Two ways to run it:
   event) in a background thread, beside a loop on a real bus (``modelctl monitor``).
 
 The configuration judged: module positions (target of a step or ramp move; for a velocity
-move, the last reported position plus velocity × ``velocity_horizon``, where the module is
-at most one cycle later if no new command comes; the reported position of a stopped
-module), mapped to model joint values by ``joint_map.to_model`` when given (identity
-otherwise; module ``joint_ids[i]`` is model joint ``i``). The commanded speed, per module
+move, the last reported position advanced at the commanded velocity to the judgement time
+plus ``velocity_horizon``; the reported position of a stopped module), mapped to model
+joint values by ``joint_map.to_model`` when given (identity otherwise; module
+``joint_ids[i]`` is model joint ``i``). The commanded speed, per module
 with a new command: |step distance| / step time, the distance measured from the previous
 judged target and, when its ACK has been seen, from the position the module reported on
 accepting the command (the larger: the module starts from one or the other depending on
 whether the step is buffered); the ramp velocity seen on the bus for a ramp move (not
 judged if never seen); |velocity| for a velocity move. Commands the monitor cannot judge
 (current or increment motions of an arm joint) are violations: fail safe.
+
+A module in velocity mode keeps moving when the host falls silent (reference §9.7), so
+:meth:`BusMonitor.watch` (called by :meth:`~BusMonitor.poll` and :meth:`~BusMonitor.run`)
+re-judges every half ``velocity_horizon`` while one is moving: each judgement covers the
+time to the next with half a horizon to spare. The motion from the previous judged
+configuration to the new one is certified too (:mod:`.sweep`); after a halt or reset it
+starts from the reported positions.
 """
 
 from __future__ import annotations
@@ -32,6 +39,7 @@ import collections
 import logging
 import math
 import threading
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -123,6 +131,7 @@ class BusMonitor:
         self._d_prev = np.zeros(3)
         self._d_new = np.zeros(3)
         self._prev_epoch: tuple[int, int] | None = None
+        self._last_judged = -math.inf
         #: exact evaluations spent certifying the motion between judged commands
         self.sweep_evaluations = 0
         #: judged configurations, unsafe ones, configurations with an unknown joint
@@ -178,25 +187,43 @@ class BusMonitor:
         """Take one received frame; judge when it completes a command."""
         if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
             return
-        if self.decoder.decode(msg.arbitration_id, msg.data):
+        if self.decoder.decode(msg.arbitration_id, msg.data, msg.timestamp):
             self._judge(msg.timestamp)
 
-    def poll(self) -> int:
-        """Handle every frame the bus holds now, without blocking; returns how many."""
+    def poll(self, now: float | None = None) -> int:
+        """Handle every frame the bus holds now, without blocking, then :meth:`watch` at
+        ``now`` (bus time, default ``time.time()``, python-can's timestamp clock); returns
+        how many frames were handled."""
         recv = self.bus.recv
         count = 0
         while True:
             msg = recv(0.0)
             if msg is None:
-                return count
+                break
             self.handle(msg)
             count += 1
+        self.watch(time.time() if now is None else now)
+        return count
+
+    def watch(self, now: float) -> None:
+        """Modules in velocity mode keep moving without new frames (reference §9.7): judge
+        where they are at bus time ``now`` + ``velocity_horizon``, every half horizon."""
+        d = self.decoder
+        moving = False
+        for i in range(d.n):
+            if d.mode[i] is Mode.VELOCITY and d.velocity[i] != 0.0:
+                moving = True
+                break
+        if moving and now - self._last_judged >= 0.5 * self.velocity_horizon:
+            self._judge(now)
 
     def run(self, stop: threading.Event, timeout: float = 0.05) -> None:
         """Handle frames until ``stop`` is set (blocking receive, ``timeout`` s each). A
         failing bus ends it with :class:`MonitorBusError` after an attempt to halt: a
         monitor that cannot listen must not let the arm run unwatched."""
         recv = self.bus.recv
+        if self.velocity_horizon > 0:
+            timeout = min(timeout, 0.5 * self.velocity_horizon)
         while not stop.is_set():
             try:
                 msg = recv(timeout)
@@ -207,6 +234,7 @@ class BusMonitor:
                                       ) from None
             if msg is not None:
                 self.handle(msg)
+            self.watch(time.time())
 
     def start(self) -> BusMonitor:
         """Run :meth:`run` in a background (daemon) thread."""
@@ -234,15 +262,14 @@ class BusMonitor:
 
     # -- judging ---------------------------------------------------------------------------
 
-    def _configuration(self) -> bool:
-        """Fill the module positions and commanded speeds; False if a joint is unknown."""
+    def _configuration(self, t: float) -> bool:
+        """Fill the module positions at bus time ``t`` and the commanded speeds; False if
+        a joint is unknown."""
         d = self.decoder
         x, ref, speed = self._x, self._ref, self._speed
+        h = self.velocity_horizon
         for i in range(d.n):
-            pos = d.position(i)
-            mode = d.mode[i]
-            if mode is Mode.VELOCITY:
-                pos = pos + d.velocity[i] * self.velocity_horizon
+            pos = d.position(i, t, h)
             if pos != pos:
                 return False
             x[i] = pos
@@ -285,7 +312,8 @@ class BusMonitor:
         reasons: list[str] = [
             f"module {j}: motion 0x{d.motion[d.joint_ids.index(j)]:02X} (current/increment) "
             "cannot be judged" for j in unjudgeable]
-        if not self._configuration():
+        self._last_judged = t
+        if not self._configuration(t):
             self.incomplete += 1
             if reasons:
                 d.mark_judged()

@@ -63,12 +63,12 @@ def test_acks_and_position_reads_give_the_measured_position() -> None:
     dec.decode(p.ID_ACK + 2, bytes((0x0A, p.Param.ACT_FPOSSTATEDIO))
                + struct.pack("<fBB", 0.75, 0x20, 0))
     assert dec.measured[:2] == [-0.25, 0.75] and math.isnan(dec.measured[2])
-    assert dec.position(0) == -0.25  # no command yet: it holds its measured position
+    assert dec.position(0, 0.0) == -0.25  # no command yet: it holds its measured position
     dec.decode(*p.encode_move_step(1, 0.5, 0.05, extended=True))
     assert not dec.ack_fresh[0]
     dec.decode(*_ack(1, p.Motion.FSTEP_EXT, -0.125))
     assert dec.ack_fresh[0] and dec.measured[0] == -0.125
-    assert dec.position(0) == 0.5  # the commanded target, not the measured position
+    assert dec.position(0, 0.0) == 0.5  # the commanded target, not the measured position
 
 
 def test_ramp_velocity_and_unjudgeable_motions() -> None:
@@ -115,3 +115,16 @@ def test_bad_module_ids_are_refused() -> None:
         CommandDecoder((1, 1))
     with pytest.raises(ValueError):
         CommandDecoder((0, 2))
+
+
+def test_velocity_mode_position_advances_with_bus_time() -> None:
+    dec = CommandDecoder(IDS)
+    dec.decode(*p.encode_move_vel(1, 0.2, extended=True), t=10.0)
+    assert math.isnan(dec.position(0, 10.0))  # no reported position yet
+    dec.decode(*_ack(1, p.Motion.FVEL_EXT, 0.5), t=10.001)
+    assert dec.position(0, 10.001) == pytest.approx(0.5)
+    assert dec.position(0, 10.001, horizon=0.05) == pytest.approx(0.5 + 0.2 * 0.05)
+    assert dec.position(0, 12.001, horizon=0.05) == pytest.approx(0.5 + 0.2 * 2.05)
+    # a later position read restarts the estimate from there
+    dec.decode(p.ID_ACK + 1, bytes((0x0A, p.Param.ACT_FPOS)) + struct.pack("<f", 0.9), t=12.0)
+    assert dec.position(0, 12.5) == pytest.approx(0.9 + 0.2 * 0.5)

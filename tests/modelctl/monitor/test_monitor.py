@@ -246,3 +246,30 @@ def test_a_failing_bus_ends_the_run_with_one_line(arm: RobotModel, channel: str)
     with pytest.raises(MonitorBusError, match="receiving failed"):
         mon.run(threading.Event())
     assert mon.halt_failures == 1 and mon.halts_sent == 0  # the HALT could not go out either
+
+
+def test_velocity_mode_is_watched_without_new_frames(arm: RobotModel, sender: can.BusABC,
+                                                     listener: can.BusABC) -> None:
+    mon = BusMonitor(listener, arm, joint_ids=IDS, table_height=0.0, velocity_horizon=0.05)
+    _cycle(sender, SAFE)
+    mon.poll()
+    _send(sender, p.encode_move_vel(2, 0.4, extended=True))  # joint 2 pitches down at 0.4/s
+    _send(sender, (p.ID_ACK + 2, bytes((0x0B, 0x11)) + struct.pack("<fBB", SAFE[1], 0x10, 0)))
+    mon.poll()
+    msg_time = mon.decoder.command_time[1]
+    ack_time = mon.decoder.measured_time[1]  # the estimate runs from the later of the two
+    assert ack_time >= msg_time and mon.unsafe_commands == 0
+    judge = Judge(arm, table_height=0.0)
+    # the host falls silent: the monitor keeps judging where the module has got to
+    t = msg_time
+    while mon.unsafe_commands == 0 and t < msg_time + 10.0:
+        t += 0.02
+        mon.poll(now=t)
+    assert mon.unsafe_commands == 1 and mon.halts_sent == 1
+    v = mon.violations[0]
+    q = SAFE.copy()
+    q[1] += 0.4 * (t - ack_time + 0.05)
+    np.testing.assert_allclose(v.configuration, q, atol=1e-6)
+    assert not judge.judge(q).safe
+    q[1] -= 0.4 * 0.04  # judged every half horizon: the previous check was at most 40 ms ago
+    assert judge.judge(q).safe
