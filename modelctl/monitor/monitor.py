@@ -184,11 +184,17 @@ class BusMonitor:
     # -- frames ----------------------------------------------------------------------------
 
     def handle(self, msg: can.Message) -> None:
-        """Take one received frame; judge when it completes a command."""
+        """Take one received frame; judge when it completes a command. Bus time is the
+        frame's timestamp (python-can: seconds since the epoch), or the local clock when
+        the interface's timestamps are more than 1 s away from it."""
         if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
             return
-        if self.decoder.decode(msg.arbitration_id, msg.data, msg.timestamp):
-            self._judge(msg.timestamp)
+        t = msg.timestamp
+        local = time.time()
+        if not abs(t - local) < 1.0:
+            t = local  # an interface whose timestamps are not python-can's epoch clock
+        if self.decoder.decode(msg.arbitration_id, msg.data, t):
+            self._judge(t)
 
     def poll(self, now: float | None = None) -> int:
         """Handle every frame the bus holds now, without blocking, then :meth:`watch` at
