@@ -13,6 +13,10 @@ Two ways to run it:
 - :meth:`BusMonitor.start` / :meth:`BusMonitor.stop` (or :meth:`BusMonitor.run` with a stop
   event) in a background thread, beside a loop on a real bus (``modelctl monitor``).
 
+Use one of the two on a monitor, not both at once (the state is not locked). The monitor
+owns a bus of its own: a second python-can bus on the same channel (virtual: any number of
+buses on one channel see each other's frames; SocketCAN: another socket on ``can0``).
+
 The configuration judged: module positions (target of a step or ramp move; for a velocity
 move, the last reported position advanced at the commanded velocity to the judgement time
 plus ``velocity_horizon``; the reported position of a stopped module), mapped to model
