@@ -13,17 +13,28 @@ Two ways to run it:
 - :meth:`BusMonitor.start` / :meth:`BusMonitor.stop` (or :meth:`BusMonitor.run` with a stop
   event) in a background thread, beside a loop on a real bus (``modelctl monitor``).
 
+Use one of the two on a monitor, not both at once (the state is not locked). The monitor
+owns a bus of its own: a second python-can bus on the same channel (virtual: any number of
+buses on one channel see each other's frames; SocketCAN: another socket on ``can0``).
+
 The configuration judged: module positions (target of a step or ramp move; for a velocity
-move, the last reported position plus velocity × ``velocity_horizon``, where the module is
-at most one cycle later if no new command comes; the reported position of a stopped
-module), mapped to model joint values by ``joint_map.to_model`` when given (identity
-otherwise; module ``joint_ids[i]`` is model joint ``i``). The commanded speed, per module
+move, the last reported position advanced at the commanded velocity to the judgement time
+plus ``velocity_horizon``; the reported position of a stopped module), mapped to model
+joint values by ``joint_map.to_model`` when given (identity otherwise; module
+``joint_ids[i]`` is model joint ``i``). The commanded speed, per module
 with a new command: |step distance| / step time, the distance measured from the previous
 judged target and, when its ACK has been seen, from the position the module reported on
 accepting the command (the larger: the module starts from one or the other depending on
 whether the step is buffered); the ramp velocity seen on the bus for a ramp move (not
 judged if never seen); |velocity| for a velocity move. Commands the monitor cannot judge
 (current or increment motions of an arm joint) are violations: fail safe.
+
+A module in velocity mode keeps moving when the host falls silent (reference §9.7), so
+:meth:`BusMonitor.watch` (called by :meth:`~BusMonitor.poll` and :meth:`~BusMonitor.run`)
+re-judges every half ``velocity_horizon`` while one is moving: each judgement covers the
+time to the next with half a horizon to spare. The motion from the previous judged
+configuration to the new one is certified too (:mod:`.sweep`); after a halt or reset it
+starts from the reported positions.
 """
 
 from __future__ import annotations
@@ -32,6 +43,7 @@ import collections
 import logging
 import math
 import threading
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -43,12 +55,18 @@ from hardware.powercube import protocol as p
 from modelctl.model import RobotModel
 from modelctl.monitor.decoder import CommandDecoder, Mode
 from modelctl.monitor.judge import Judge
+from modelctl.monitor.sweep import MotionBound
 from modelctl.scene.obstacle import Box
+from modelctl.seams import DeviceError
 
 log = logging.getLogger(__name__)
 
 #: violations kept in :attr:`BusMonitor.violations` (the count is unbounded)
 MAX_VIOLATIONS = 100
+
+
+class MonitorBusError(DeviceError):
+    """The monitor's bus failed while listening; the monitor tried to halt the arm."""
 
 
 class JointMap(Protocol):
@@ -84,6 +102,8 @@ class BusMonitor:
                  joint_map: JointMap | None = None, halt_on_violation: bool = True,
                  contact_tolerance: float = 0.0, limit_tolerance: float = 1e-3,
                  velocity_tolerance: float = 0.05, velocity_horizon: float = 0.05,
+                 sweep: bool = True, sweep_resolution: float = 1e-4,
+                 max_sweep_evaluations: int = 100,
                  on_violation: Callable[[Violation], Any] | None = None) -> None:
         self.decoder = CommandDecoder(joint_ids)
         n = self.decoder.n
@@ -98,6 +118,9 @@ class BusMonitor:
         self.judge = Judge(model, table_height=table_height, obstacles=obstacles,
                            contact_tolerance=contact_tolerance, limit_tolerance=limit_tolerance,
                            velocity_tolerance=velocity_tolerance)
+        self.sweep = (MotionBound(self.judge.scene, tolerance=contact_tolerance,
+                                  resolution=sweep_resolution,
+                                  max_evaluations=max_sweep_evaluations) if sweep else None)
         self.joint_map = joint_map
         self.halt_on_violation = halt_on_violation
         self.velocity_horizon = velocity_horizon
@@ -108,6 +131,13 @@ class BusMonitor:
         self._ref = np.zeros(n)
         self._speed = np.full(n, np.nan)
         self._delta = np.zeros(n)
+        self._q_prev = np.zeros(model.nv)
+        self._d_prev = np.zeros(3)
+        self._d_new = np.zeros(3)
+        self._prev_epoch: tuple[int, int] | None = None
+        self._last_judged = -math.inf
+        #: exact evaluations spent certifying the motion between judged commands
+        self.sweep_evaluations = 0
         #: judged configurations, unsafe ones, configurations with an unknown joint
         self.commands_judged = 0
         self.unsafe_commands = 0
@@ -142,7 +172,8 @@ class BusMonitor:
             "frames": d.frames, "commands": d.commands, "commands_judged": self.commands_judged,
             "unsafe_commands": self.unsafe_commands, "incomplete": self.incomplete,
             "ignored_while_halted": d.ignored_while_halted, "halts_sent": self.halts_sent,
-            "halt_failures": self.halt_failures, "halts_seen": d.halts, "resets_seen": d.resets,
+            "halt_failures": self.halt_failures, "sweep_evaluations": self.sweep_evaluations,
+            "halts_seen": d.halts, "resets_seen": d.resets,
             "start_broadcasts": d.starts, "foreign_frames": d.foreign,
             "malformed_frames": d.malformed,
             "min_table_clearance_m": num(self.min_table_clearance),
@@ -157,30 +188,63 @@ class BusMonitor:
     # -- frames ----------------------------------------------------------------------------
 
     def handle(self, msg: can.Message) -> None:
-        """Take one received frame; judge when it completes a command."""
+        """Take one received frame; judge when it completes a command. Bus time is the
+        frame's timestamp (python-can: seconds since the epoch), or the local clock when
+        the interface's timestamps are more than 1 s away from it."""
         if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
             return
-        if self.decoder.decode(msg.arbitration_id, msg.data):
-            self._judge(msg.timestamp)
+        t = msg.timestamp
+        local = time.time()
+        if not abs(t - local) < 1.0:
+            t = local  # an interface whose timestamps are not python-can's epoch clock
+        if self.decoder.decode(msg.arbitration_id, msg.data, t):
+            self._judge(t)
 
-    def poll(self) -> int:
-        """Handle every frame the bus holds now, without blocking; returns how many."""
+    def poll(self, now: float | None = None) -> int:
+        """Handle every frame the bus holds now, without blocking, then :meth:`watch` at
+        ``now`` (bus time, default ``time.time()``, python-can's timestamp clock); returns
+        how many frames were handled."""
         recv = self.bus.recv
         count = 0
         while True:
             msg = recv(0.0)
             if msg is None:
-                return count
+                break
             self.handle(msg)
             count += 1
+        self.watch(time.time() if now is None else now)
+        return count
+
+    def watch(self, now: float) -> None:
+        """Modules in velocity mode keep moving without new frames (reference §9.7): judge
+        where they are at bus time ``now`` + ``velocity_horizon``, every half horizon."""
+        d = self.decoder
+        moving = False
+        for i in range(d.n):
+            if d.mode[i] is Mode.VELOCITY and d.velocity[i] != 0.0:
+                moving = True
+                break
+        if moving and now - self._last_judged >= 0.5 * self.velocity_horizon:
+            self._judge(now)
 
     def run(self, stop: threading.Event, timeout: float = 0.05) -> None:
-        """Handle frames until ``stop`` is set (blocking receive, ``timeout`` s each)."""
+        """Handle frames until ``stop`` is set (blocking receive, ``timeout`` s each). A
+        failing bus ends it with :class:`MonitorBusError` after an attempt to halt: a
+        monitor that cannot listen must not let the arm run unwatched."""
         recv = self.bus.recv
+        if self.velocity_horizon > 0:
+            timeout = min(timeout, 0.5 * self.velocity_horizon)
         while not stop.is_set():
-            msg = recv(timeout)
+            try:
+                msg = recv(timeout)
+            except (can.CanError, OSError) as exc:
+                self._halt()
+                raise MonitorBusError(f"bus monitor: receiving failed ({exc}); the arm was "
+                                      "sent HALT; check the adapter and restart the monitor"
+                                      ) from None
             if msg is not None:
                 self.handle(msg)
+            self.watch(time.time())
 
     def start(self) -> BusMonitor:
         """Run :meth:`run` in a background (daemon) thread."""
@@ -208,15 +272,14 @@ class BusMonitor:
 
     # -- judging ---------------------------------------------------------------------------
 
-    def _configuration(self) -> bool:
-        """Fill the module positions and commanded speeds; False if a joint is unknown."""
+    def _configuration(self, t: float) -> bool:
+        """Fill the module positions at bus time ``t`` and the commanded speeds; False if
+        a joint is unknown."""
         d = self.decoder
         x, ref, speed = self._x, self._ref, self._speed
+        h = self.velocity_horizon
         for i in range(d.n):
-            pos = d.position(i)
-            mode = d.mode[i]
-            if mode is Mode.VELOCITY:
-                pos = pos + d.velocity[i] * self.velocity_horizon
+            pos = d.position(i, t, h)
             if pos != pos:
                 return False
             x[i] = pos
@@ -259,7 +322,8 @@ class BusMonitor:
         reasons: list[str] = [
             f"module {j}: motion 0x{d.motion[d.joint_ids.index(j)]:02X} (current/increment) "
             "cannot be judged" for j in unjudgeable]
-        if not self._configuration():
+        self._last_judged = t
+        if not self._configuration(t):
             self.incomplete += 1
             if reasons:
                 d.mark_judged()
@@ -269,6 +333,18 @@ class BusMonitor:
         self.commands_judged += 1
         r = self.judge.judge(q, self._speed)
         d.mark_judged()
+        self._d_new[:] = (r.table_clearance, r.obstacle_distance, r.self_distance)
+        tol = self.judge.contact_tolerance
+        if self.sweep is not None and (self._d_new > tol).all():
+            start = self._start()
+            if start is not None:
+                sr = self.sweep.check(start, self._d_prev, q, self._d_new)
+                self.sweep_evaluations += sr.evaluations
+                if not sr.safe:
+                    reasons.append(sr.reason)
+        self._q_prev[:] = q
+        self._d_prev[:] = self._d_new
+        self._prev_epoch = (d.halts, d.resets)
         if r.table_clearance < self.min_table_clearance:
             self.min_table_clearance, self.min_table_pair = r.table_clearance, r.table_pair
         if r.self_distance < self.min_self_distance:
@@ -279,6 +355,22 @@ class BusMonitor:
         if r.safe and not reasons:
             return
         self._violation(t, [*r.reasons, *reasons], tuple(float(a) for a in q))
+
+    def _start(self) -> np.ndarray | None:
+        """Where the motion to the new command starts: the previous judged configuration,
+        or after a halt or reset the reported positions (None if one is unknown)."""
+        d = self.decoder
+        if self._prev_epoch == (d.halts, d.resets):
+            return self._q_prev
+        m = np.array(d.measured)
+        if not np.isfinite(m).all() or self.sweep is None:
+            return None
+        start = self.joint_map.to_model(m) if self.joint_map is not None else m
+        self.sweep.minima(start, self._d_prev)
+        self.sweep_evaluations += 1
+        if (self._d_prev <= self.judge.contact_tolerance).any():
+            return None  # it stands in contact already (reported when it was commanded)
+        return start
 
     def _violation(self, t: float, reasons: list[str], q: tuple[float, ...]) -> None:
         self.unsafe_commands += 1

@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import os
 import struct
+import threading
 import time
 from collections.abc import Iterator
 
@@ -15,8 +16,9 @@ import pytest
 from hardware.powercube import protocol as p
 from hardware.powercube.sim import SimulatedArmSession, start_simulated_arm
 from modelctl.model import RobotModel
-from modelctl.monitor import BusMonitor
+from modelctl.monitor import BusMonitor, MonitorBusError
 from modelctl.monitor.judge import Judge
+from modelctl.scene.obstacle import Box
 
 IDS = (1, 2, 3, 4, 5)
 SAFE = np.array([0.0, -0.5, 0.5, 0.5, 0.0])
@@ -214,3 +216,66 @@ def test_background_thread(arm: RobotModel, session: SimulatedArmSession) -> Non
 def test_joint_count_must_match(arm: RobotModel, listener: can.BusABC) -> None:
     with pytest.raises(ValueError, match="joint module ids"):
         BusMonitor(listener, arm, joint_ids=(1, 2, 3), table_height=0.0)
+
+
+def test_the_motion_between_commands_is_judged(arm: RobotModel, channel: str,
+                                               sender: can.BusABC, listener: can.BusABC) -> None:
+    pose = np.eye(4)
+    pose[:3, 3] = (0.6, 0.0, 0.268)
+    station = Box("station", pose, np.array([0.1, 0.1, 0.1]))
+    other = can.Bus(interface="virtual", channel=channel)
+    try:
+        swept = BusMonitor(listener, arm, joint_ids=IDS, table_height=0.0, obstacles=[station])
+        targets_only = BusMonitor(other, arm, joint_ids=IDS, table_height=0.0,
+                                  obstacles=[station], sweep=False)
+        qa, qb = np.array([-0.8, 0, 0, 0, 0.0]), np.array([0.8, 0, 0, 0, 0.0])
+        _cycle(sender, qa)
+        _cycle(sender, qa + 0.002)  # a small step: certified without an exact check
+        for mon in (swept, targets_only):
+            mon.poll()
+            assert mon.unsafe_commands == 0 and mon.sweep_evaluations == 0
+        _cycle(sender, qb, t=4.0)  # 1.6 rad in 4 s: within the velocity limit
+        swept.poll()
+        targets_only.poll()
+        assert targets_only.unsafe_commands == 0  # both targets are free
+        assert swept.unsafe_commands == 1 and swept.sweep_evaluations > 0
+        assert "passes through contact" in swept.violations[0].reason
+        assert "obstacle 'station'" in swept.violations[0].reason
+    finally:
+        other.shutdown()
+
+
+def test_a_failing_bus_ends_the_run_with_one_line(arm: RobotModel, channel: str) -> None:
+    bus = can.Bus(interface="virtual", channel=channel)
+    mon = BusMonitor(bus, arm, joint_ids=IDS, table_height=0.0)
+    bus.shutdown()
+    with pytest.raises(MonitorBusError, match="receiving failed"):
+        mon.run(threading.Event())
+    assert mon.halt_failures == 1 and mon.halts_sent == 0  # the HALT could not go out either
+
+
+def test_velocity_mode_is_watched_without_new_frames(arm: RobotModel, sender: can.BusABC,
+                                                     listener: can.BusABC) -> None:
+    mon = BusMonitor(listener, arm, joint_ids=IDS, table_height=0.0, velocity_horizon=0.05)
+    _cycle(sender, SAFE)
+    mon.poll()
+    _send(sender, p.encode_move_vel(2, 0.4, extended=True))  # joint 2 pitches down at 0.4/s
+    _send(sender, (p.ID_ACK + 2, bytes((0x0B, 0x11)) + struct.pack("<fBB", SAFE[1], 0x10, 0)))
+    mon.poll()
+    msg_time = mon.decoder.command_time[1]
+    ack_time = mon.decoder.measured_time[1]  # the estimate runs from the later of the two
+    assert ack_time >= msg_time and mon.unsafe_commands == 0
+    judge = Judge(arm, table_height=0.0)
+    # the host falls silent: the monitor keeps judging where the module has got to
+    t = msg_time
+    while mon.unsafe_commands == 0 and t < msg_time + 10.0:
+        t += 0.02
+        mon.poll(now=t)
+    assert mon.unsafe_commands == 1 and mon.halts_sent == 1
+    v = mon.violations[0]
+    q = SAFE.copy()
+    q[1] += 0.4 * (t - ack_time + 0.05)
+    np.testing.assert_allclose(v.configuration, q, atol=1e-6)
+    assert not judge.judge(q).safe
+    q[1] -= 0.4 * 0.04  # judged every half horizon: the previous check was at most 40 ms ago
+    assert judge.judge(q).safe
