@@ -123,7 +123,10 @@ class TeleopLoop:
         self._cut_was = False
         self.halt: Halt | None = None
         self.end_reason: str | None = None
-        self.min_guard_margin: dict[str, float] = {n: math.inf for n in names}
+        #: the smallest margin every rule had over the session (fmin ignores a NaN margin)
+        self._min_margin = np.full(len(names), np.inf)
+        self._obstacle_margins = np.zeros(len(self._obstacles))
+        self._err = np.zeros(nv)
         self.cuts = 0
         self._master_n = parts.master.n_joints
         self.master_joints = np.zeros(self._master_n)
@@ -293,19 +296,21 @@ class TeleopLoop:
         if not np.isfinite(q_m).all():
             raise Halt("driver", f"the arm reports non-finite positions {q_m.tolist()}")
         self.q_meas[:] = q_m
-        err = np.abs(self.q_meas - q_prev_sent).max() if self.cycles else 0.0
+        gap = self._err
+        np.subtract(self.q_meas, q_prev_sent, out=gap)
+        np.abs(gap, out=gap)
+        err = float(gap.max()) if self.cycles else 0.0
         if err > p.settings.tracking_error:
-            j = int(np.argmax(np.abs(self.q_meas - q_prev_sent)))
+            j = int(np.argmax(gap))
             raise Halt("tracking", f"joint {p.model.joint_names[j]} is {err:.3f} from where it "
                        f"was sent (limit {p.settings.tracking_error}): blocked arm or lagging "
                        "module")
         if verdict is not None:
             margins = verdict.margins
             if len(self._obstacles):
-                slave.clearance = float(np.min(margins[self._obstacles]))
-            for name, m in zip(verdict.rule_names, margins, strict=True):
-                if m < self.min_guard_margin[name]:
-                    self.min_guard_margin[name] = float(m)
+                np.take(margins, self._obstacles, out=self._obstacle_margins)
+                slave.clearance = float(self._obstacle_margins.min())
+            np.fmin(self._min_margin, margins, out=self._min_margin)
         self._tip()
         self._task(t, ms.cut)
         if p.monitor is not None:
@@ -385,6 +390,13 @@ class TeleopLoop:
         return cols
 
     # -- the result ---------------------------------------------------------------------
+    @property
+    def min_guard_margin(self) -> dict[str, float | None]:
+        """Each rule's smallest margin over the session (None: never judged)."""
+        names = self.p.guard.verdict.rule_names
+        return {n: _finite_or_none(float(m)) for n, m in zip(names, self._min_margin,
+                                                             strict=True)}
+
     def summary(self) -> dict[str, Any]:
         p = self.p
         task = p.task.summary() if p.task is not None else {
@@ -410,7 +422,7 @@ class TeleopLoop:
             "min_obstacle_distance_m": _finite_or_none(getattr(mon, "min_obstacle_distance",
                                                                math.inf))
             if mon is not None else None,
-            "min_guard_margin": {k: _finite_or_none(v) for k, v in self.min_guard_margin.items()},
+            "min_guard_margin": self.min_guard_margin,
             "cycle_compute_us": timing["cycle_compute_us"],
             "period_jitter_us": timing["period_jitter_us"],
             "deadline_misses": timing["deadline_misses"],
