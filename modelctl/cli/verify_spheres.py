@@ -95,6 +95,9 @@ def _print_text(urdf: Path, args: argparse.Namespace, spheres: SphereModel,
     print(f"sphere model: {spheres.size} spheres, {len(spheres.pair_i)} sphere pairs on "
           f"{len(spheres.body_pairs)} link pairs (buffer {_mm(spheres.buffer)}); exact: coal "
           f"via Pinocchio on the {v.checked_pairs} geometry pairs of those link pairs")
+    print(f"pruning               {v.candidate_pairs - v.sphere_pairs} of {v.candidate_pairs} "
+          "sphere pairs proven never to overlap within the joint limits and left out; "
+          f"samples where the full model disagrees: {v.pruning_disagreements}")
     print(f"enclosure (branch and bound on cubes, slack tolerance {_mm(TOLERANCE)}; "
           "slack < 0: the shallowest point is that deep inside a sphere):")
     for e in enclosure:
@@ -148,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
     v = verify(model, spheres, Q)
     elapsed = time.perf_counter() - t0
     enclosure_ok = all(e.ok for e in enclosure)
-    ok = enclosure_ok and v.missed == 0
+    ok = enclosure_ok and v.missed == 0 and v.pruning_disagreements == 0
     failures = _failures(enclosure, v)
     if args.json:
         slack = {link: (s if math.isfinite(s) else None)

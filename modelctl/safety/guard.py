@@ -215,7 +215,7 @@ class SafetyGuard:
         self._prev_safe = True        # it passed every rule
 
     def _prev_state(self, q_prev: np.ndarray, dt: float) -> SafetyState:
-        if not (self._prev_valid and np.array_equal(self.prev.q, q_prev)):
+        if not (self._prev_valid and kernels.same(self.prev.q, q_prev)):
             self.prev.evaluate(q_prev, q_prev, dt)
             self._prev_valid = True
             self._prev_safe = self._margins(self.prev, self._prev_margins) < 0

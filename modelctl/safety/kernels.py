@@ -6,9 +6,11 @@ than the per-call overhead of the 20-odd numpy calls on tiny arrays; each kernel
 one such step in one compiled call. A kernel's call overhead grows with its number of
 arguments (about 75 ns each), so the model is packed into a few arrays once:
 
-- ``chain`` (nj, 18): per joint, its placement in the parent's frame (rotation row-major
+- ``chain`` (nj, 20): per joint, its placement in the parent's frame (rotation row-major
   in columns 0-8, translation 9-11), its unit axis in its own frame (12-14), the parent
-  joint (15), its index into q (16) and 1.0 if prismatic (17); joint 0 is the world;
+  joint (15), its index into q (16), 1.0 if prismatic (17), and the scale (18) and offset
+  (19) of its value: joint j moves by scale q[index] + offset ((1, 0) but for a mimic
+  joint, which follows its leader); joint 0 is the world;
 - ``points`` (K, 4): per point, its position in its joint's frame (0-2) and the joint (3);
 - ``pairs`` (P, 3): per checked sphere pair, the two point indices and r_i + r_j + buffer.
 
@@ -28,9 +30,11 @@ from modelctl.kinematics.chain import Chain
 
 
 def pack_chain(chain: Chain) -> np.ndarray:
-    """The (nj, 18) joint table of :mod:`.kernels` from a :class:`Chain`."""
+    """The (nj, 20) joint table of :mod:`.kernels` from a :class:`Chain`."""
     nj = chain.njoints
-    out = np.zeros((nj, 18))
+    out = np.zeros((nj, 20))
+    out[:, 18] = chain.scale or 1.0
+    out[:, 19] = chain.offset or 0.0
     for j in range(nj):
         out[j, 0:9] = chain.rotations[j].reshape(9)
         out[j, 9:12] = chain.translations[j]
@@ -94,7 +98,7 @@ def forward(q, chain, H):  # pragma: no cover - compiled
     """World placements H (nj, 12) of every joint: rotation row-major (0-8), origin (9-11)."""
     _origin(H)
     for j in range(1, chain.shape[0]):
-        qj = q[int(chain[j, 16])]
+        qj = chain[j, 18] * q[int(chain[j, 16])] + chain[j, 19]
         _place(H, chain, j, math.cos(qj), math.sin(qj), qj)
 
 
@@ -224,6 +228,24 @@ def step_margin(q, q_prev, step):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
+def same(a, b):  # pragma: no cover - compiled
+    """a == b element by element (1-D, same length)."""
+    equal = True
+    for k in range(a.shape[0]):
+        if a[k] != b[k]:
+            equal = False
+            break
+    return equal
+
+
+@njit(cache=True, nogil=True)
+def weighted_pull(target, q, w, c):  # pragma: no cover - compiled
+    """c = -w * (target - q): the linear term of min 1/2 |q + dq - target|^2_W."""
+    for k in range(q.shape[0]):
+        c[k] = -w[k] * (target[k] - q[k])
+
+
+@njit(cache=True, nogil=True)
 def all_finite(x):  # pragma: no cover - compiled
     """No NaN and no infinity in x (1-D)."""
     ok = True
@@ -246,8 +268,11 @@ def batch_min(Q: np.ndarray, chain: np.ndarray, points: np.ndarray, pairs: np.nd
     local = np.ascontiguousarray(points[:, :3])
     pi, pk = pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
     limit = np.ascontiguousarray(pairs[:, 2])
-    _batch_blocks(Q, np.cos(Q), np.sin(Q), chain, joints, local, pi, pk, limit, best, which,
-                  block)
+    # per joint (not per coordinate of q): its value, so that mimic joints follow
+    index = np.maximum(chain[:, 16].astype(np.int64), 0)
+    values = Q[:, index] * chain[:, 18] + chain[:, 19]
+    _batch_blocks(values, np.cos(values), np.sin(values), chain, joints, local, pi, pk, limit,
+                  best, which, block)
 
 
 @njit(cache=True, nogil=True)
@@ -271,7 +296,7 @@ def _batch_block(Q, C, S, chain, joints, local, pi, pk, limit, best, which, H, w
     """One block: the same steps as :func:`forward` and :func:`evaluate`, per configuration."""
     size = Q.shape[0]
     for j in range(1, chain.shape[0]):
-        par, v = int(chain[j, 15]), int(chain[j, 16])
+        par = int(chain[j, 15])
         for r in range(3):
             for col in range(3):
                 c0, c1, c2 = chain[j, col], chain[j, 3 + col], chain[j, 6 + col]
@@ -288,10 +313,10 @@ def _batch_block(Q, C, S, chain, joints, local, pi, pk, limit, best, which, H, w
                 for n in range(size):
                     a0, a1, a2 = T[3 * r, n], T[3 * r + 1, n], T[3 * r + 2, n]
                     H[j, 3 * r, n], H[j, 3 * r + 1, n], H[j, 3 * r + 2, n] = a0, a1, a2
-                    H[j, 9 + r, n] += Q[n, v] * (a0 * x + a1 * y + a2 * z)
+                    H[j, 9 + r, n] += Q[n, j] * (a0 * x + a1 * y + a2 * z)
             continue
         for n in range(size):                       # revolute (Rodrigues, as _place)
-            c, s = C[n, v], S[n, v]
+            c, s = C[n, j], S[n, j]
             w = 1.0 - c
             m00, m01, m02 = c + w * x * x, w * x * y - s * z, w * x * z + s * y
             m10, m11, m12 = w * x * y + s * z, c + w * y * y, w * y * z - s * x

@@ -102,9 +102,7 @@ class Projection:
         ``prev_safe``: every rule accepts ``prev.q``; the rows then never exclude dq = 0.
         """
         self.linearize(prev, prev_safe)
-        np.subtract(self.target, prev.q, out=self.c)
-        np.multiply(self.c, self.w, out=self.c)
-        np.negative(self.c, out=self.c)
+        kernels.weighted_pull(self.target, prev.q, self.w, self.c)
         dq = self.solver.solve(self.w, self.c, self.G, self.h, self.lb, self.ub)
         if dq is None:
             self.failure = f"QP solver failed ({self.solver.failure})"

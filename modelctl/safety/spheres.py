@@ -7,7 +7,8 @@ between their centres is below r_i + r_j + buffer (the thesis prints |r_i - r_j|
 docs/thesis-errata.md), so the signed margin of a pair is |c_i - c_j| - r_i - r_j - buffer
 and the model's margin is the smallest over all checked pairs. Every pair of spheres on
 two different, non-neighbouring bodies is checked (the thesis checked base-a3 and
-base-a4 only), except body pairs the configuration says to ignore.
+base-a4 only), except body pairs the configuration says to ignore and sphere pairs proven
+never to overlap within the joint limits (:mod:`.pruning`).
 
 :meth:`SphereModel.from_settings` builds the model from the ``[self_collision]`` section:
 each entry covers one URDF collision primitive (:mod:`.covering`) or lists explicit centres.
@@ -15,7 +16,7 @@ each entry covers one URDF collision primitive (:mod:`.covering`) or lists expli
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,7 @@ from modelctl.model import RobotModel
 from modelctl.safety import kernels
 from modelctl.safety.covering import cover
 from modelctl.safety.geometry import find_primitive
+from modelctl.safety.pruning import far_pairs
 from modelctl.safety.settings import SelfCollisionSettings
 
 #: configurations per pass of the batch evaluation (keeps temporaries in cache)
@@ -69,6 +71,25 @@ class SphereModel:
     #: centre in the 4 columns of its joint; with the joints' 3x4 placements stacked as
     #: Ht (4 nj, 3), every pair difference is pair_select @ Ht
     pair_select: np.ndarray
+    #: every sphere pair on non-neighbouring, non-ignored bodies (i, j, body pair code),
+    #: the proven-far ones (:mod:`.pruning`) included: see :meth:`unpruned`
+    candidates: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    @property
+    def candidate_pairs(self) -> int:
+        """Sphere pairs before the proven-far ones were left out."""
+        return len(self.pair_i) if self.candidates is None else len(self.candidates[0])
+
+    def unpruned(self) -> SphereModel:
+        """The same spheres with every candidate pair checked (for verification: the
+        pruned model must give the same verdicts, and distances are compared pair by pair
+        against the geometry only on the full model)."""
+        if self.candidates is None:
+            return self
+        pi, pj, code = self.candidates
+        n_joints = self.pair_select.shape[1] // 4
+        return replace(self, **_pair_arrays(n_joints, self.joints, self.local, self.radii,
+                                            self.buffer, pi, pj, code), candidates=None)
 
     @property
     def size(self) -> int:
@@ -76,7 +97,9 @@ class SphereModel:
 
     @classmethod
     def from_settings(cls, model: RobotModel, settings: SelfCollisionSettings,
-                      path: Path | None = None) -> SphereModel:
+                      path: Path | None = None, prune: bool = True) -> SphereModel:
+        """The model of a ``[self_collision]`` section; with ``prune``, sphere pairs
+        proven never to overlap within the joint limits are left out (:mod:`.pruning`)."""
         where0 = f"{path or model.urdf.path}: [[self_collision.spheres]]"
         joint_of_link = {}
         for j, link in enumerate(body_names(model)):
@@ -133,27 +156,33 @@ class SphereModel:
                 code.append(body_pairs.index(key))
         radii = np.array([r[4] for r in rows])
         pi, pj = np.array(pair_i, dtype=int), np.array(pair_j, dtype=int)
+        codes = np.array(code, dtype=int)
+        local = np.array([r[3] for r in rows]).reshape(-1, 3)
+        candidates = None
+        if prune and len(pi):
+            far, _ = far_pairs(Chain.from_model(model), model.lower, model.upper, joints,
+                               local, pi, pj, radii[pi] + radii[pj] + settings.buffer)
+            if far.any():
+                for arr in (pi, pj, codes):
+                    arr.setflags(write=False)
+                candidates = (pi, pj, codes)
+                # body_pairs keeps every candidate body pair (verification judges them all)
+                pi, pj, codes = pi[~far], pj[~far], codes[~far]
         slices = []
         for j in sorted(set(joints.tolist())):
             idx = np.flatnonzero(joints == j)
             slices.append((int(j), int(idx[0]), int(idx[-1]) + 1))
-        difference = np.zeros((len(pi), len(rows)))
-        difference[np.arange(len(pi)), pi] = 1.0
-        difference[np.arange(len(pi)), pj] = -1.0
-        select = np.zeros((len(rows), 4 * model.pin.njoints))
-        for k, r in enumerate(rows):
-            select[k, 4 * r[2]: 4 * r[2] + 4] = np.append(r[3], 1.0)
-        arrays = dict(joints=joints, local=np.array([r[3] for r in rows]).reshape(-1, 3),
-                      difference=difference, pair_select=difference @ select,
-                      radii=radii, pair_i=pi, pair_j=pj,
-                      pair_limit=radii[pi] + radii[pj] + settings.buffer,
-                      pair_code=np.array(code, dtype=int), moving=joints != 0)
+        arrays = dict(joints=joints, local=local, radii=radii, moving=joints != 0)
         for arr in arrays.values():
             arr.setflags(write=False)
         return cls(names=tuple(r[0] for r in rows), links=tuple(r[1] for r in rows),
                    buffer=settings.buffer,
                    body_pairs=tuple((bodies[a], bodies[b]) for a, b in body_pairs),
-                   _slices=tuple(slices), **arrays)
+                   _slices=tuple(slices), candidates=candidates,
+                   **_pair_arrays(model.pin.njoints, joints, local, radii, settings.buffer, pi, pj,
+                                   codes),
+                   **arrays)
+
 
     # -- evaluation ------------------------------------------------------------------
     def world_centres(self, R: np.ndarray, p: np.ndarray, out: np.ndarray | None = None
@@ -234,3 +263,21 @@ class SphereModel:
                 which[start:stop] = np.argmin(m, axis=0)
                 best[start:stop] = m[which[start:stop], np.arange(k)]
         return best, which
+
+
+def _pair_arrays(n_joints: int, joints: np.ndarray, local: np.ndarray, radii: np.ndarray,
+                 buffer: float, pi: np.ndarray, pj: np.ndarray, codes: np.ndarray
+                 ) -> dict[str, np.ndarray]:
+    """The pair fields of a :class:`SphereModel` (read-only) for the pairs (pi, pj) of a
+    model with ``n_joints`` joints (the world included)."""
+    difference = np.zeros((len(pi), len(joints)))
+    difference[np.arange(len(pi)), pi] = 1.0
+    difference[np.arange(len(pi)), pj] = -1.0
+    select = np.zeros((len(joints), 4 * n_joints))
+    for k, (j, c) in enumerate(zip(joints, local, strict=True)):
+        select[k, 4 * j: 4 * j + 4] = np.append(c, 1.0)
+    out = dict(pair_i=pi, pair_j=pj, pair_limit=radii[pi] + radii[pj] + buffer,
+               pair_code=codes, difference=difference, pair_select=difference @ select)
+    for arr in out.values():
+        arr.setflags(write=False)
+    return out

@@ -278,6 +278,12 @@ class Verification:
     conservativeness: Conservativeness
     crosscheck: CrossCheck
     timings: dict[str, float] = field(default_factory=dict)
+    #: sphere pairs the guard checks, and before the proven-far ones were left out
+    sphere_pairs: int = 0
+    candidate_pairs: int = 0
+    #: samples where the pruned and the full sphere model disagree (a proven-far pair
+    #: overlapping would show here; the proof says 0)
+    pruning_disagreements: int = 0
 
     @property
     def false_alarm_rate(self) -> float:
@@ -294,7 +300,9 @@ class Verification:
                 "false_alarms": self.false_alarms, "false_alarm_rate": self.false_alarm_rate,
                 "false_alarms_of_free": self.false_alarms / free if free else None,
                 "conservativeness": self.conservativeness.as_dict(),
-                "crosscheck": self.crosscheck.as_dict(), "timings_s": self.timings}
+                "crosscheck": self.crosscheck.as_dict(), "timings_s": self.timings,
+                "sphere_pairs": self.sphere_pairs, "candidate_pairs": self.candidate_pairs,
+                "pruning_disagreements": self.pruning_disagreements}
 
 
 # -- the comparison --------------------------------------------------------------------------
@@ -351,6 +359,8 @@ def verify(model: RobotModel, spheres: SphereModel, Q: np.ndarray,
     chain = Chain.from_model(model)
     margin, _ = spheres.batch_min(chain, Q, pairs=False)
     timings["spheres"] = time.perf_counter() - t0
+    full = spheres.unpruned()
+    full_margin = margin if full is spheres else full.batch_min(chain, Q, pairs=False)[0]
 
     t0 = time.perf_counter()
     exact = ExactGeometry(model, spheres)
@@ -379,7 +389,7 @@ def verify(model: RobotModel, spheres: SphereModel, Q: np.ndarray,
     contradictions = int(np.count_nonzero((pair_hit != (pair_d < 0.0))
                                           & (np.abs(pair_d) > AGREE)))
     geo = pair_d.min(axis=1) if exact.size else np.full(m, math.inf)
-    sph = margin[:m] + spheres.buffer
+    sph = full_margin[:m] + spheres.buffer     # pair by pair: the full model's distance
     apart = geo > 0.0
     cons = Conservativeness(
         configurations=m, buffer=spheres.buffer, apart=int(np.count_nonzero(apart)),
@@ -400,4 +410,6 @@ def verify(model: RobotModel, spheres: SphereModel, Q: np.ndarray,
         sphere_rejections=int(np.count_nonzero(rejected)), missed=int(missed_idx.size),
         missed_by_pair=by_pair, worst=worst,
         false_alarms=int(np.count_nonzero(rejected & ~hit)), conservativeness=cons,
-        crosscheck=cross, timings=timings)
+        crosscheck=cross, timings=timings, sphere_pairs=len(spheres.pair_i),
+        candidate_pairs=spheres.candidate_pairs,
+        pruning_disagreements=int(np.count_nonzero((margin < 0.0) != (full_margin < 0.0))))
