@@ -22,8 +22,10 @@ from modelctl.kinematics import schunk
 from modelctl.kinematics.chain import Chain
 from modelctl.model import RobotModel
 from modelctl.resources import ARM_URDF, shipped_urdf
+from modelctl.safety import pruning
 from modelctl.safety.guard import SafetyGuard
 from modelctl.safety.solvers import make_solver
+from modelctl.safety.spheres import SphereModel
 
 DT = 0.01
 N_BATCH = 100_000
@@ -63,6 +65,32 @@ def _stream(guard: SafetyGuard, cycles: int = 400
     return np.array(times[10:]), statuses, np.array(projected)
 
 
+def _replayed(guard: SafetyGuard, projected: int) -> float:
+    """Median time of the projected cycles of :func:`_stream`'s commands, recorded first
+    and then filtered back to back: what the guard costs without the stream's own IK
+    between its calls (which evicts the guard's code and data from the caches)."""
+    q = schunk.ik([0.40, 0.0, 0.10], 1.2)
+    commands = []
+    for _ in range(400):
+        target = schunk.position(q) + np.array([0.0015, 0.0, -0.0015])
+        try:
+            cmd = schunk.ik(target, q[1] + q[2] + q[3])
+        except ValueError:
+            break
+        cmd = q + np.clip(cmd - q, -0.004, 0.004)
+        out, _ = guard.filter(q, cmd, DT)
+        commands.append((q.copy(), cmd))
+        q = out.copy()
+    times = []
+    for q_prev, cmd in commands:
+        t0 = time.perf_counter_ns()
+        _, verdict = guard.filter(q_prev, cmd, DT)
+        if verdict.status.value == "projected":
+            times.append((time.perf_counter_ns() - t0) / 1e3)
+    assert len(times) >= projected // 2, "the replay should project as the stream did"
+    return float(np.median(times))
+
+
 def main() -> None:
     ref = reference_us()
     print(f"reference: Pinocchio FK + frame Jacobian {ref:.2f} us")
@@ -72,8 +100,14 @@ def main() -> None:
     guard = SafetyGuard.from_config(model, config, qp=False)
     spheres = guard.spheres
     assert spheres is not None
-    print(f"Schunk 5-DOF: {spheres.size} spheres, {len(spheres.pair_i)} checked pairs, "
-          f"{len(spheres.body_pairs)} link pairs")
+    print(f"Schunk 5-DOF: {spheres.size} spheres, {len(spheres.pair_i)} checked pairs "
+          f"({spheres.candidate_pairs - len(spheres.pair_i)} of {spheres.candidate_pairs} "
+          f"proven never to overlap, left out), {len(spheres.body_pairs)} link pairs")
+    t0 = time.perf_counter()
+    pruning._memo.clear()
+    SphereModel.from_settings(model, config.safety.self_collision, config.path)
+    print(f"  building the sphere model with the pruning proof: "
+          f"{1e3 * (time.perf_counter() - t0):.0f} ms (once, when the guard is built)")
 
     q_prev = np.array([0.2, -0.6, 0.6, 0.3, 0.1])
     q = q_prev + 0.001
@@ -131,6 +165,10 @@ def main() -> None:
         print(f"  {solver:<8} median {med:7.1f} ({ratio(med, ref)})  p90 "
               f"{np.percentile(t, 90):7.1f}  projected cycles: median {pmed:7.1f} "
               f"({ratio(pmed, ref)})  {st}  ({projected} of {sum(st.values())} projected)")
+        if solver == "active_set":
+            again = _replayed(g, proj_t.size)
+            print(f"  {'':<8} the same commands again, back to back (no IK between the "
+                  f"cycles): projected cycles median {again:7.1f} ({ratio(again, ref)})")
 
     print("\nQP solve alone (5 variables, the guard's rows), median us")
     g = SafetyGuard.from_config(model, config, qp=True)

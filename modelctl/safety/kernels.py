@@ -268,9 +268,15 @@ def batch_min(Q: np.ndarray, chain: np.ndarray, points: np.ndarray, pairs: np.nd
     local = np.ascontiguousarray(points[:, :3])
     pi, pk = pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
     limit = np.ascontiguousarray(pairs[:, 2])
-    # per joint (not per coordinate of q): its value, so that mimic joints follow
-    index = np.maximum(chain[:, 16].astype(np.int64), 0)
-    values = Q[:, index] * chain[:, 18] + chain[:, 19]
+    # per joint j >= 1 (column j - 1), its value: q itself unless mimic joints follow
+    # others (or joints are not in the order of q)
+    index = chain[1:, 16].astype(np.int64)
+    scale, offset = chain[1:, 18], chain[1:, 19]
+    if (np.array_equal(index, np.arange(Q.shape[1])) and (scale == 1.0).all()
+            and (offset == 0.0).all()):
+        values = Q
+    else:
+        values = Q[:, index] * scale + offset
     _batch_blocks(values, np.cos(values), np.sin(values), chain, joints, local, pi, pk, limit,
                   best, which, block)
 
@@ -313,10 +319,10 @@ def _batch_block(Q, C, S, chain, joints, local, pi, pk, limit, best, which, H, w
                 for n in range(size):
                     a0, a1, a2 = T[3 * r, n], T[3 * r + 1, n], T[3 * r + 2, n]
                     H[j, 3 * r, n], H[j, 3 * r + 1, n], H[j, 3 * r + 2, n] = a0, a1, a2
-                    H[j, 9 + r, n] += Q[n, j] * (a0 * x + a1 * y + a2 * z)
+                    H[j, 9 + r, n] += Q[n, j - 1] * (a0 * x + a1 * y + a2 * z)
             continue
         for n in range(size):                       # revolute (Rodrigues, as _place)
-            c, s = C[n, j], S[n, j]
+            c, s = C[n, j - 1], S[n, j - 1]
             w = 1.0 - c
             m00, m01, m02 = c + w * x * x, w * x * y - s * z, w * x * z + s * y
             m10, m11, m12 = w * x * y + s * z, c + w * y * y, w * y * z - s * x
