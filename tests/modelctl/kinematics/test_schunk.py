@@ -101,13 +101,16 @@ def test_vectorised_calls_equal_single_calls():
 @given(configs)
 def test_pinv_is_the_moore_penrose_inverse(q):
     J = schunk.jacobian(q)
-    if np.linalg.svd(J, compute_uv=False)[-1] < 1e-4:
+    sigma = np.linalg.svd(J, compute_uv=False)
+    if sigma[-1] < 1e-4:
         with pytest.raises(SingularConfiguration):
             schunk.pinv(J, tol=1e-7)
         return
     Jp = schunk.pinv(J)
-    np.testing.assert_allclose(J @ Jp, np.eye(3), atol=1e-9)
-    np.testing.assert_allclose(Jp, np.linalg.pinv(J), atol=1e-8)
+    # J^T (J J^T)^-1 loses about cond(J)^2 eps of accuracy near a singularity
+    err = 1e-9 + 100 * (sigma[0] / sigma[-1]) ** 2 * np.finfo(float).eps
+    np.testing.assert_allclose(J @ Jp, np.eye(3), atol=err)
+    np.testing.assert_allclose(Jp, np.linalg.pinv(J), atol=10 * err / sigma[-1])
 
 
 def test_pinv_raises_at_the_stretched_singularity():
