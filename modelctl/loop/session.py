@@ -247,7 +247,13 @@ def build_session(opts: SessionOptions) -> Session:
                           watchers=tuple(getattr(master, "watchers", tuple)()),
                           rate_limit=np.asarray(model.velocity_limit) * scale * 0.98,
                           lower=np.asarray(model.lower) + margin * 1.01,
-                          upper=np.asarray(model.upper) - margin * 1.01)
+                          upper=np.asarray(model.upper) - margin * 1.01,
+                          setup={"urdf": str(model.urdf.path),
+                                 "config": str(config.path) if config.path else None,
+                                 "scene": str(scene.path) if scene.path else None,
+                                 "strategy": opts.strategy, "master": opts.master,
+                                 "arm": opts.arm, "seed": opts.seed,
+                                 "qp": guard.projection is not None})
         loop = TeleopLoop(parts)
     except BaseException:
         for c in reversed(closers):

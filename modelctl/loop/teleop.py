@@ -82,6 +82,8 @@ class LoopParts:
     #: (the URDF's less its margin) so that a command at a limit is followed, not refused
     lower: np.ndarray | None = None
     upper: np.ndarray | None = None
+    #: what was run (URDF, scene, strategy, ...): copied into the summary and the run folder
+    setup: dict[str, Any] = field(default_factory=dict)
 
 
 class TeleopLoop:
@@ -430,6 +432,7 @@ class TeleopLoop:
             "end": self.end_reason,
             "halt": None if self.halt is None else {"cause": self.halt.cause,
                                                    "message": self.halt.message},
+            "setup": dict(p.setup),
         }
         return out
 

@@ -55,7 +55,13 @@ def test_the_scripted_operator_cuts_the_three_wires(strategy, arm, tmp_path):
     events = json.loads((folder / "events.json").read_text())
     cuts = [e for e in events if e["event"] == "cut"]
     assert [c["outcome"] for c in cuts].count("red") == 3
-    assert json.loads((folder / "summary.json").read_text())["wires_cut"] == 3
+    written = json.loads((folder / "summary.json").read_text())
+    assert written["wires_cut"] == 3
+    # the run folder says what ran
+    setup = written["setup"]
+    assert setup["strategy"] == strategy and setup["seed"] == 0 and setup["qp"] is False
+    assert setup["urdf"].endswith("schunk_5dof.urdf")
+    assert setup["scene"].endswith("schunk_5dof.scene.toml")
     assert not (folder / "cycles.bin").exists()
 
 
