@@ -6,6 +6,18 @@ configurations (:mod:`modelctl.safety.acm`), certifies the enclosure
 (:mod:`modelctl.safety.enclosure`) and writes the ``[self_collision]`` section into the
 ``.toml`` beside the URDF (created with a ``[model]`` and a ``[table]`` to check if
 missing; atomically). Exit 0 when the written model is certified, 1 when not, 2 on bad input.
+
+Which link pairs are not checked by spheres (issue 12):
+
+- ``ignore``: only pairs in collision in *every* sample (MoveIt's "always"): no
+  configuration of the arm separates them, so checking them would refuse every command;
+- ``exact``: pairs the spheres cannot tell apart (their spheres overlap in at least
+  ``--unresolvable`` of the samples where their geometry is apart), whether their geometry
+  collides in some samples or in none: "never in N samples" is evidence, not proof, and
+  the exact check of a pair that stays apart costs only its convex-hull stage
+  (:mod:`modelctl.safety.rules.exact_pairs`). The guard checks them on the collision
+  geometry with coal, so no pair that can collide goes unprotected; refinement then spends
+  no spheres on them.
 """
 
 from __future__ import annotations
@@ -18,12 +30,14 @@ import numpy as np
 
 from modelctl.cli._common import add_urdf_argument, load_arm, positive_int, print_json
 from modelctl.config import config_path_for
+from modelctl.kinematics.chain import Chain
 from modelctl.model import RobotModel
 from modelctl.resources import ARM_URDF
-from modelctl.safety.acm import PairEvidence, classify, sample_collisions
+from modelctl.safety.acm import PairEvidence, PairSamples, classify, sample_collisions
 from modelctl.safety.enclosure import check_enclosure
 from modelctl.safety.fitting import SPACING, Fitter
 from modelctl.safety.refine import refine
+from modelctl.safety.rules import ExactPairs
 from modelctl.safety.settings import _self_collision
 from modelctl.safety.sphere_file import (
     default_sections,
@@ -72,8 +86,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="split spheres of the worst pairs until at most this fraction of the "
                    "samples are false alarms, within the budget (default 0.03)")
     f.add_argument("--unresolvable", type=_fraction, default=0.5, metavar="F",
-                   help="ignore (with a warning) a link pair whose spheres overlap in at least "
-                   "this fraction of the samples where its geometry is apart (default 0.5)")
+                   help="check on its exact geometry (coal), not by spheres, a link pair whose "
+                   "spheres overlap in at least this fraction of the samples where its "
+                   "geometry is apart (default 0.5)")
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--dry-run", action="store_true", help="print the section, write nothing")
     f.add_argument("--json", action="store_true", help="print one JSON object")
@@ -97,6 +112,21 @@ def _table_height(model: RobotModel, spheres: SphereModel) -> float:
     return float(min(0.0, round(min(lows) - 0.011, 3)))
 
 
+def _combined_false_alarms(model: RobotModel, spheres: SphereModel, samples: PairSamples,
+                           ignore: tuple[tuple[str, str], ...],
+                           exact: tuple[tuple[str, str], ...], buffer: float) -> float:
+    """The fraction of the fitting samples that spheres or exact pairs reject while the
+    geometry of every pair but the ignored ones is apart."""
+    margin, _ = spheres.batch_min(Chain.from_model(model), samples.q, pairs=False)
+    rejected = margin < 0.0
+    if exact:
+        rejected |= ExactPairs(model, exact, buffer).batch_margin(samples.q) < 0.0
+    skip = {frozenset(p) for p in ignore}
+    judged = [k for k, p in enumerate(samples.pairs) if frozenset(p) not in skip]
+    hit = samples.hits[:, judged].any(axis=1) if judged else np.zeros(len(margin), bool)
+    return float((rejected & ~hit).mean())
+
+
 def run_fit(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     model, _ = load_arm(args, ARM_URDF)
@@ -110,18 +140,17 @@ def run_fit(args: argparse.Namespace) -> int:
     judged = refine(model, fitter, samples, args.max_spheres, args.buffer, ignore,
                     args.false_alarms)
     # a pair whose spheres overlap in most samples where its geometry is apart would make
-    # the guard refuse most commands: the spheres cannot tell it apart, so it is ignored
+    # the guard refuse most commands: the spheres cannot tell it apart, so it is checked on
+    # its exact geometry instead (module docstring), and the spheres are refined without it
     blocked = {pair for pair, frac in judged.own_false.items() if frac >= args.unresolvable}
-    unprotected = []
+    own_false = dict(judged.own_false)
     for k, e in enumerate(evidence):
         if (e.a, e.b) in blocked:
-            if e.kind == "sometimes":
-                unprotected.append(e)
-            evidence[k] = PairEvidence(e.a, e.b, "spheres", e.collisions, e.samples)
-    if blocked:
-        ignore = (*ignore, *sorted(blocked))
+            evidence[k] = PairEvidence(e.a, e.b, "exact", e.collisions, e.samples)
+    exact = tuple((e.a, e.b) for e in evidence if e.kind == "exact")
+    if exact:
         judged = refine(model, fitter, samples, args.max_spheres, args.buffer, ignore,
-                        args.false_alarms)
+                        args.false_alarms, exact=exact)
     t_total_fit = time.perf_counter() - t0
     note = (f"(clearance {args.clearance} m, budget {args.max_spheres}, spacing {SPACING} m, "
             f"{n} samples, seed {args.seed}; false alarms on those samples "
@@ -133,6 +162,7 @@ def run_fit(args: argparse.Namespace) -> int:
                                         path)
     enclosure = check_enclosure(model, spheres)
     certified = all(r.ok for r in enclosure)
+    combined = _combined_false_alarms(model, spheres, samples, ignore, exact, args.buffer)
     if path.exists():
         text = replace_self_collision(path.read_text(), text_section)
     else:
@@ -145,9 +175,13 @@ def run_fit(args: argparse.Namespace) -> int:
                "checked_sphere_pairs": len(spheres.pair_i),
                "refinement_rounds": judged.rounds,
                "false_alarm_rate_on_fit_samples": judged.false_alarm_rate,
+               "false_alarm_rate_with_exact_on_fit_samples": combined,
                "ignored_always": [[e.a, e.b] for e in evidence if e.kind == "always"],
-               "ignored_unresolvable": [[e.a, e.b] for e in evidence if e.kind == "spheres"],
-               "unprotected": [[e.a, e.b, e.collisions] for e in unprotected],
+               "exact": [{"pair": [e.a, e.b], "collisions": e.collisions,
+                          "samples": e.samples,
+                          "sphere_overlap_where_apart": own_false.get((e.a, e.b))}
+                         for e in evidence if e.kind == "exact"],
+               "exact_buffer_m": args.buffer,
                "never_in_samples": [[e.a, e.b] for e in evidence if e.kind == "never"],
                "enclosure_certified": certified,
                "worst_slack_m": max(r.slack for r in enclosure),
@@ -161,14 +195,14 @@ def run_fit(args: argparse.Namespace) -> int:
               f"elements, {len(spheres.pair_i)} sphere pairs checked")
         print(f"false alarms on the {n} fitting samples: {100 * judged.false_alarm_rate:.2f} % "
               f"(target {100 * args.false_alarms:g} %, {judged.rounds} refinement rounds)")
-        print(f"ignored pairs: {len(summary['ignored_always'])} always in collision, "
-              f"{len(summary['ignored_unresolvable'])} the spheres cannot tell apart; "
+        print(f"false alarms of spheres and exact pairs together on those samples: "
+              f"{100 * combined:.2f} %")
+        print(f"ignored pairs: {len(summary['ignored_always'])} always in collision; "
               f"{len(summary['never_in_samples'])} never in collision (kept, listed commented)")
-        for e in unprotected:
-            print(f"WARNING: {e.a} - {e.b} ignored: their spheres overlap in most samples "
-                  f"where the geometry is apart, and their geometry collides in {e.collisions} "
-                  f"of {e.samples}; the guard does NOT protect this pair (raise --max-spheres "
-                  "or lower --clearance/--buffer)")
+        for e in evidence:
+            if e.kind == "exact":
+                print(f"exact pair: {e.a} - {e.b}: the spheres cannot tell it apart, checked on "
+                      f"its geometry (in collision in {e.collisions} of {e.samples} samples)")
         print(f"enclosure {'certified' if certified else 'NOT certified'}; shallowest point "
               f"{-summary['worst_slack_m'] * 1000:.2f} mm inside (worst element)")
         print(f"time: fit {t_total_fit:.1f} s, total {elapsed:.1f} s"

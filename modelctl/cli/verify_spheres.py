@@ -24,6 +24,8 @@ from modelctl.errors import ConfigError
 from modelctl.model import RobotModel
 from modelctl.resources import ARM_URDF, shipped_urdf
 from modelctl.safety.enclosure import TOLERANCE, Enclosure, check_enclosure, worst_by_link
+from modelctl.safety.rules import ExactPairs
+from modelctl.safety.settings import SelfCollisionSettings
 from modelctl.safety.spheres import SphereModel
 from modelctl.safety.verify import Verification, verify
 from modelctl.urdf import read_urdf
@@ -42,6 +44,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def load(urdf: Path, package_dirs: Sequence[Path] = ()) -> tuple[RobotModel, SphereModel]:
     """The model and its sphere model, or one-line errors (missing file or section)."""
+    model, spheres, _ = load_with_settings(urdf, package_dirs)
+    return model, spheres
+
+
+def load_with_settings(urdf: Path, package_dirs: Sequence[Path] = ()
+                       ) -> tuple[RobotModel, SphereModel, SelfCollisionSettings]:
+    """:func:`load` and the ``[self_collision]`` settings (exact pairs, ignored pairs)."""
     read_urdf(urdf)                  # a missing or broken URDF is named before its .toml
     cfg = load_config(urdf, required=True)
     model = RobotModel.from_urdf(urdf, package_dirs, cfg.model.lock)
@@ -50,7 +59,7 @@ def load(urdf: Path, package_dirs: Sequence[Path] = ()) -> tuple[RobotModel, Sph
         raise ConfigError(f"{cfg.path}: has no [self_collision] section, so there is no "
                           "sphere model to verify; run 'modelctl spheres fit --urdf "
                           f"{urdf}' to fit one")
-    return model, SphereModel.from_settings(model, settings, cfg.path)
+    return model, SphereModel.from_settings(model, settings, cfg.path), settings
 
 
 def _mm(value: float) -> str:
@@ -82,7 +91,7 @@ def _failures(enclosure: tuple[Enclosure, ...], v: Verification) -> list[str]:
     if v.worst is not None:
         q = ", ".join(f"{x:.4f}" for x in v.worst.q)
         out.append(f"{v.missed} missed collision(s); worst q = [{q}]: {v.worst.pair} "
-                   f"penetrate {_mm(v.worst.depth)} while the sphere margin is "
+                   f"penetrate {_mm(v.worst.depth)} while the model's margin is "
                    f"{_mm(v.worst.sphere_margin)}")
     return out
 
@@ -101,8 +110,16 @@ def _print_text(urdf: Path, args: argparse.Namespace, spheres: SphereModel,
         print(_enclosure_line(e))
     worst = ", ".join(f"{link} {_mm(s)}" for link, s in worst_by_link(enclosure).items())
     print(f"  worst slack per link: {worst}")
+    if v.exact_pairs:
+        print(f"exact pairs           {len(v.exact_pairs)} checked on their geometry by the "
+              f"guard: {', '.join(v.exact_pairs)}")
+    print(f"judged                {len(v.judged_pairs)} link pairs (every pair not joined by a "
+          f"joint" + (f", except {', '.join(v.always_ignored)}: ignored, in collision in "
+                      "every sample)" if v.always_ignored else ")"))
     print(f"geometry collisions   {v.geometry_collisions} ({v.geometry_collisions / n:.2%})")
-    print(f"sphere rejections     {v.sphere_rejections} ({v.sphere_rejections / n:.2%})")
+    print(f"sphere rejections     {v.sphere_rejections} ({v.sphere_rejections / n:.2%})"
+          + (f"; exact-pair rejections {v.exact_rejections} ({v.exact_rejections / n:.2%})"
+             if v.exact_pairs else ""))
     print(f"missed collisions     {v.missed}"
           + (f"  by link pair: {v.missed_by_pair}" if v.missed_by_pair else ""))
     free = n - v.geometry_collisions
@@ -133,7 +150,8 @@ def _print_text(urdf: Path, args: argparse.Namespace, spheres: SphereModel,
           f"{x.fcl_farther}, of which coal's witness points on both solids refute "
           f"{x.coal_witnessed}; {'consistent' if x.consistent else 'INCONSISTENT'}")
     t = v.timings
-    print(f"time                  {elapsed:.1f} s (spheres {t['spheres']:.2f} s, coal "
+    print(f"time                  {elapsed:.1f} s (spheres {t['spheres']:.2f} s, exact pairs "
+          f"{t['exact_pairs']:.2f} s, coal "
           f"collisions {t['coal_collisions']:.2f} s, coal distances "
           f"{t['coal_distances']:.2f} s, fcl {t['fcl_crosscheck']:.2f} s)")
 
@@ -141,11 +159,13 @@ def _print_text(urdf: Path, args: argparse.Namespace, spheres: SphereModel,
 def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     urdf = args.urdf if args.urdf is not None else shipped_urdf(ARM_URDF)
-    model, spheres = load(urdf, args.package_dir)
+    model, spheres, settings = load_with_settings(urdf, args.package_dir)
+    exact = (ExactPairs(model, settings.exact, settings.exact_distance, where=str(urdf))
+             if settings.exact else None)
     enclosure = check_enclosure(model, spheres)
     t_enclosure = time.perf_counter() - t0
     Q = model.sample(np.random.default_rng(args.seed), args.samples)
-    v = verify(model, spheres, Q)
+    v = verify(model, spheres, Q, exact_pairs=exact, ignore=settings.ignore)
     elapsed = time.perf_counter() - t0
     enclosure_ok = all(e.ok for e in enclosure)
     ok = enclosure_ok and v.missed == 0

@@ -28,7 +28,8 @@ from modelctl.safety.spheres import body_names, neighbours
 class PairEvidence:
     a: str
     b: str
-    kind: str               # "adjacent", "always", "never" or "sometimes"
+    kind: str               # "adjacent", "always", "never", "sometimes" (or "exact": set
+    #                         by `spheres fit` for pairs the spheres cannot tell apart)
     collisions: int         # samples in which the pair's geometry intersects
     samples: int
 

@@ -34,7 +34,14 @@ from modelctl.errors import ConfigError, InputError
 from modelctl.model import RobotModel
 from modelctl.safety import kernels
 from modelctl.safety.projection import Projection
-from modelctl.safety.rules import JointLimits, Rule, SelfCollision, TableTop, VelocityLimits
+from modelctl.safety.rules import (
+    ExactPairs,
+    JointLimits,
+    Rule,
+    SelfCollision,
+    TableTop,
+    VelocityLimits,
+)
 from modelctl.safety.settings import GuardSettings, SafetySettings
 from modelctl.safety.spheres import SphereModel
 from modelctl.safety.state import SafetyState
@@ -94,6 +101,9 @@ class SafetyGuard:
             rules.append(TableTop(safety.table.z_min, spheres, names))
         if spheres is not None:
             rules.append(SelfCollision(spheres, safety.guard.pairs_in_qp))
+        sc = safety.self_collision
+        if sc is not None and sc.exact:           # only then: the Schunk guard is untouched
+            rules.append(ExactPairs(model, sc.exact, sc.exact_distance, where=str(where)))
         rules.extend(extra_rules)
         settings = safety.guard
         if qp is not None or solver is not None:

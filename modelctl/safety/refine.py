@@ -46,14 +46,16 @@ class Judged:
 
 
 def sphere_model(model: RobotModel, fitted: tuple[FittedElement, ...], clearance: float,
-                 buffer: float, ignore: tuple[tuple[str, str], ...]) -> SphereModel:
-    """The SphereModel of a fitted set, as the .toml written from it would give."""
+                 buffer: float, ignore: tuple[tuple[str, str], ...],
+                 exact: tuple[tuple[str, str], ...] = ()) -> SphereModel:
+    """The SphereModel of a fitted set, as the .toml written from it would give (the
+    ``exact`` pairs are checked on their geometry, not by spheres)."""
     specs = tuple(SphereSpec(link=f.link, name=f.name, radii=tuple(float(r) for r in f.radii),
                              centres=tuple(tuple(float(v) for v in c)      # type: ignore[misc]
                                            for c in link_centres(model, f)))
                   for f in fitted)
     settings = SelfCollisionSettings(buffer=buffer, clearance=clearance, ignore=ignore,
-                                     spheres=specs)
+                                     spheres=specs, exact=exact)
     return SphereModel.from_settings(model, settings)
 
 
@@ -86,14 +88,17 @@ def judge(model: RobotModel, spheres: SphereModel, samples: PairSamples
 
 def refine(model: RobotModel, fitter: Fitter, samples: PairSamples, max_spheres: int,
            buffer: float, ignore: tuple[tuple[str, str], ...], target: float,
-           max_rounds: int = 16) -> Judged:
-    """Add spheres where false alarms come from, until the rate is at most ``target``."""
+           max_rounds: int = 16, exact: tuple[tuple[str, str], ...] = ()) -> Judged:
+    """Add spheres where false alarms come from, until the rate is at most ``target``.
+
+    Neither ``ignore`` nor ``exact`` pairs are checked by spheres, so no sphere is spent on
+    them."""
     minimum: dict[str, int] = {}
     fitted = fitter.choose(max_spheres, minimum=minimum)
     rounds = 0
     frozen: set[tuple[str, str]] = set()
     while True:
-        spheres = sphere_model(model, fitted, fitter.clearance, buffer, ignore)
+        spheres = sphere_model(model, fitted, fitter.clearance, buffer, ignore, exact)
         rate, overlaps, blame, own = judge(model, spheres, samples)
         if rate <= target or rounds >= max_rounds:
             break

@@ -81,6 +81,17 @@ class SelfCollisionSettings:
     #: pairs of links never checked (neighbouring links are never checked)
     ignore: tuple[tuple[str, str], ...] = ()
     spheres: tuple[SphereSpec, ...] = ()
+    #: pairs of links checked on their exact collision geometry (coal) instead of their
+    #: spheres (:mod:`modelctl.safety.rules.exact_pairs`): pairs the spheres cannot tell
+    #: apart because their geometry is always within a few mm
+    exact: tuple[tuple[str, str], ...] = ()
+    #: an exact pair is in collision closer than this (m); None: the sphere ``buffer``
+    exact_buffer: float | None = None
+
+    @property
+    def exact_distance(self) -> float:
+        """The safety distance of the exact pairs (m)."""
+        return self.buffer if self.exact_buffer is None else self.exact_buffer
 
 
 @dataclass(frozen=True)
@@ -175,24 +186,43 @@ def _sphere(path: Path, k: int, data: dict[str, Any]) -> SphereSpec:
                       radii=radii, single=single, name=name)
 
 
+def _link_pairs(path: Path, t: _Table, key: str) -> tuple[tuple[str, str], ...]:
+    """``[self_collision] key``: a list of two different link names per entry."""
+    t.used.add(key)
+    raw = t.data.get(key, [])
+    if not isinstance(raw, list) or not all(
+            isinstance(p, list) and len(p) == 2 and all(isinstance(n, str) for n in p)
+            for p in raw):
+        raise ConfigError(f"{path}: [self_collision] {key} must be a list of "
+                          "[\"link_a\", \"link_b\"] pairs")
+    for a, b in raw:
+        if a == b:
+            raise ConfigError(f"{path}: [self_collision] {key} pairs link '{a}' with itself; "
+                              "name two different links")
+    return tuple((a, b) for a, b in raw)
+
+
 def _self_collision(path: Path, data: object) -> SelfCollisionSettings:
     t = _Table(path, "self_collision", data)
     buffer = t.number_or("buffer", 0.005, minimum=0.0)
     clearance = t.number_or("clearance", 0.002, minimum=0.0)
-    t.used.add("ignore")
-    raw_ignore = t.data.get("ignore", [])
-    if not isinstance(raw_ignore, list) or not all(
-            isinstance(p, list) and len(p) == 2 and all(isinstance(n, str) for n in p)
-            for p in raw_ignore):
-        raise ConfigError(f"{path}: [self_collision] ignore must be a list of "
-                          "[\"link_a\", \"link_b\"] pairs")
+    ignore = _link_pairs(path, t, "ignore")
+    exact = _link_pairs(path, t, "exact")
+    exact_buffer = (t.number_or("exact_buffer", buffer, minimum=0.0)
+                    if "exact_buffer" in t.data else None)
     specs = tuple(_sphere(path, k, d) for k, d in enumerate(t.tables("spheres")))
     t.done()
     if not specs:
         raise ConfigError(f"{path}: [self_collision] has no [[self_collision.spheres]]; "
                           "declare the sphere model or remove the section")
-    return SelfCollisionSettings(buffer=buffer, clearance=clearance,
-                                 ignore=tuple((a, b) for a, b in raw_ignore), spheres=specs)
+    ignored = {frozenset(p) for p in ignore}
+    for a, b in exact:
+        if frozenset((a, b)) in ignored:
+            raise ConfigError(f"{path}: [self_collision] lists [\"{a}\", \"{b}\"] in both "
+                              "ignore and exact; keep it in exact (checked on its geometry) "
+                              "or in ignore (never checked), not both")
+    return SelfCollisionSettings(buffer=buffer, clearance=clearance, ignore=ignore,
+                                 spheres=specs, exact=exact, exact_buffer=exact_buffer)
 
 
 def _guard(path: Path, data: object) -> GuardSettings:

@@ -49,13 +49,18 @@ def self_collision_text(model: RobotModel, fitted: Sequence[FittedElement],
         what = f"in collision in {e.collisions} of {e.samples} samples"
         if e.kind == "always":
             lines.append(f'    ["{e.a}", "{e.b}"],   # always: {what}')
-        elif e.kind == "spheres":
-            lines.append(f'    ["{e.a}", "{e.b}"],   # the spheres cannot tell this pair apart; '
-                         f"geometry {what}" + (": NOT PROTECTED" if e.collisions else ""))
         elif e.kind == "never":
             lines.append(f'    # ["{e.a}", "{e.b}"],   # never: {what}')
         elif e.kind == "adjacent":
             lines.append(f"    # {e.a} - {e.b}: adjacent, never checked")
+    lines.append("]")
+    exact = [e for e in evidence if e.kind == "exact"]
+    lines += ["# link pairs the spheres cannot tell apart (their spheres overlap in most samples",
+              "# where the geometry is apart): checked on their exact geometry with coal instead",
+              "exact = ["]
+    for e in exact:
+        lines.append(f'    ["{e.a}", "{e.b}"],   # geometry in collision in {e.collisions} of '
+                     f"{e.samples} samples")
     lines.append("]")
     for f in fitted:
         local = link_centres(model, f)

@@ -111,13 +111,15 @@ class SphereModel:
         rows.sort(key=lambda r: r[2])  # group by joint for contiguous slices (stable)
         joints = np.array([r[2] for r in rows], dtype=int)
         bodies = body_names(model)
-        ignore = set()
-        for a, b in settings.ignore:
-            for name in (a, b):
-                if name not in joint_of_link:
-                    raise ConfigError(f"{path or model.urdf.path}: [self_collision] ignore "
-                                      f"names link '{name}', which the URDF does not have")
-            ignore.add(frozenset((joint_of_link[a], joint_of_link[b])))
+        ignore = set()      # ignored pairs, and the exact pairs (checked on their geometry)
+        for key, pairs in (("ignore", settings.ignore), ("exact", settings.exact)):
+            for a, b in pairs:
+                for name in (a, b):
+                    if name not in joint_of_link:
+                        raise ConfigError(f"{path or model.urdf.path}: [self_collision] {key} "
+                                          f"names link '{name}', which the URDF does not have;"
+                                          " correct the name or remove the pair")
+                ignore.add(frozenset((joint_of_link[a], joint_of_link[b])))
         pair_i, pair_j, code = [], [], []
         body_pairs: list[tuple[int, int]] = []
         for i in range(len(rows)):

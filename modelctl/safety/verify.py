@@ -46,7 +46,8 @@ from modelctl.kinematics.chain import Chain
 from modelctl.model import RobotModel
 from modelctl.safety.enclosure import closest_point
 from modelctl.safety.geometry import Primitive, primitives
-from modelctl.safety.spheres import SphereModel, body_names
+from modelctl.safety.rules.exact_pairs import ExactPairs
+from modelctl.safety.spheres import SphereModel, body_names, neighbours
 
 #: configurations with a signed geometry distance (conservativeness)
 DISTANCE_SAMPLES = 5000
@@ -58,12 +59,24 @@ AGREE = 1e-5
 WITNESS = 1e-6
 
 
-class ExactGeometry:
-    """coal (through Pinocchio) on the geometry pairs of the sphere model's body pairs."""
+def separable_pairs(model: RobotModel) -> tuple[tuple[str, str], ...]:
+    """Every pair of bodies that carry collision geometry and are not joined by a joint."""
+    bodies = body_names(model)
+    joints = sorted({int(o.parentJoint) for o in model.geometry.geometryObjects})
+    return tuple((bodies[a], bodies[b]) for i, a in enumerate(joints) for b in joints[i + 1:]
+                 if not neighbours(model, a, b))
 
-    def __init__(self, model: RobotModel, spheres: SphereModel) -> None:
+
+class ExactGeometry:
+    """coal (through Pinocchio) on the geometry pairs of the sphere model's body pairs, or
+    of the given ``body_pairs`` (names of :func:`body_names`)."""
+
+    def __init__(self, model: RobotModel, spheres: SphereModel | None = None,
+                 body_pairs: tuple[tuple[str, str], ...] | None = None) -> None:
         bodies = body_names(model)
-        wanted = {frozenset(p) for p in spheres.body_pairs}
+        chosen = body_pairs if body_pairs is not None else (
+            spheres.body_pairs if spheres is not None else ())
+        wanted = {frozenset(p) for p in chosen}
         self.model = model
         self.geometry = model.geometry.copy()
         self.geometry.removeAllCollisionPairs()
@@ -278,6 +291,14 @@ class Verification:
     conservativeness: Conservativeness
     crosscheck: CrossCheck
     timings: dict[str, float] = field(default_factory=dict)
+    #: the body pairs judged for missed collisions and false alarms: every separable pair
+    #: (not joined by a joint) but the ignored ones in collision in every sample
+    judged_pairs: tuple[str, ...] = ()
+    #: ignored body pairs in collision in every sample (not judged)
+    always_ignored: tuple[str, ...] = ()
+    #: the exact pairs (checked on their geometry by the guard) and their rejections
+    exact_pairs: tuple[str, ...] = ()
+    exact_rejections: int = 0
 
     @property
     def false_alarm_rate(self) -> float:
@@ -287,8 +308,12 @@ class Verification:
         free = self.samples - self.geometry_collisions
         return {"samples": self.samples, "checked_geometry_pairs": self.checked_pairs,
                 "body_pairs": list(self.body_pairs),
+                "judged_body_pairs": list(self.judged_pairs),
+                "ignored_always_in_collision": list(self.always_ignored),
+                "exact_pairs": list(self.exact_pairs),
                 "geometry_collisions": self.geometry_collisions,
                 "sphere_rejections": self.sphere_rejections,
+                "exact_rejections": self.exact_rejections,
                 "missed_collisions": self.missed, "missed_by_pair": self.missed_by_pair,
                 "worst_missed": self.worst.as_dict() if self.worst else None,
                 "false_alarms": self.false_alarms, "false_alarm_rate": self.false_alarm_rate,
@@ -343,34 +368,59 @@ def crosscheck(model: RobotModel, exact: ExactGeometry, Q: np.ndarray, R: np.nda
 
 def verify(model: RobotModel, spheres: SphereModel, Q: np.ndarray,
            distance_samples: int = DISTANCE_SAMPLES,
-           crosscheck_samples: int = CROSSCHECK_SAMPLES) -> Verification:
-    """Compare the sphere model with exact geometry checks at configurations ``Q`` (N, nv)."""
+           crosscheck_samples: int = CROSSCHECK_SAMPLES, exact_pairs: ExactPairs | None = None,
+           ignore: tuple[tuple[str, str], ...] = ()) -> Verification:
+    """Compare the guard's self-collision model with exact geometry checks at ``Q`` (N, nv).
+
+    The model rejects a configuration when a sphere pair overlaps or an exact pair
+    (``exact_pairs``, the guard's rule) is closer than its safety distance. It is judged
+    against coal on every separable body pair except the ``ignore``d ones that collide in
+    every sample: a missed collision is a configuration the model accepts while one of
+    those pairs intersects, a false alarm one it rejects while all of them are apart.
+    """
     Q = np.atleast_2d(np.asarray(Q, dtype=float))
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     chain = Chain.from_model(model)
     margin, _ = spheres.batch_min(chain, Q, pairs=False)
     timings["spheres"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    exact_margin = (exact_pairs.batch_margin(Q) if exact_pairs is not None
+                    else np.full(Q.shape[0], np.inf))
+    timings["exact_pairs"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     exact = ExactGeometry(model, spheres)
-    hit = exact.collides(Q)
+    everything = separable_pairs(model)
+    judge_all = ExactGeometry(model, body_pairs=everything)
+    flags = judge_all.pair_collisions(Q)
+    skipped = {f"{a}-{b}" for a, b in ignore} | {f"{b}-{a}" for a, b in ignore}
+    codes = np.array(judge_all.pair_codes)
+    always = tuple(c for c in dict.fromkeys(judge_all.pair_codes)
+                   if c in skipped and flags[:, codes == c].any(axis=1).all())
+    keep = np.array([c not in always for c in judge_all.pair_codes], dtype=bool)
+    hit = flags[:, keep].any(axis=1) if keep.any() else np.zeros(Q.shape[0], dtype=bool)
     timings["coal_collisions"] = time.perf_counter() - t0
 
-    rejected = margin < 0.0
+    sphere_rejected = margin < 0.0
+    exact_rejected = exact_margin < 0.0
+    rejected = sphere_rejected | exact_rejected
     missed_idx = np.flatnonzero(~rejected & hit)
     worst: WorstMiss | None = None
     by_pair: dict[str, int] = {}
     if missed_idx.size:
-        d = exact.distances(Q[missed_idx])
-        deepest = np.argmin(d, axis=1)
+        # depth of each intersecting judged pair (coal's signed distance; the surfaces of
+        # two meshes report 0 once they intersect): the deepest one counts
+        d = judge_all.distances(Q[missed_idx])
+        depth = np.where(flags[missed_idx] & keep, np.maximum(-d, 0.0), -1.0)
+        deepest = np.argmax(depth, axis=1)
         for k in deepest:
-            code = exact.pair_codes[int(k)]
+            code = judge_all.pair_codes[int(k)]
             by_pair[code] = by_pair.get(code, 0) + 1
-        i = int(np.argmin(d[np.arange(d.shape[0]), deepest]))
+        i = int(np.argmax(depth[np.arange(depth.shape[0]), deepest]))
         n, k = int(missed_idx[i]), int(deepest[i])
-        worst = WorstMiss(tuple(float(v) for v in Q[n]), float(-d[i, k]),
-                          exact.pair_names[k], float(margin[n]))
+        worst = WorstMiss(tuple(float(v) for v in Q[n]), float(depth[i, k]),
+                          judge_all.pair_names[k], float(min(margin[n], exact_margin[n])))
 
     t0 = time.perf_counter()
     m = min(distance_samples, Q.shape[0])
@@ -397,7 +447,13 @@ def verify(model: RobotModel, spheres: SphereModel, Q: np.ndarray,
         samples=int(Q.shape[0]), checked_pairs=exact.size,
         body_pairs=tuple(f"{a}-{b}" for a, b in spheres.body_pairs),
         geometry_collisions=int(np.count_nonzero(hit)),
-        sphere_rejections=int(np.count_nonzero(rejected)), missed=int(missed_idx.size),
+        sphere_rejections=int(np.count_nonzero(sphere_rejected)), missed=int(missed_idx.size),
         missed_by_pair=by_pair, worst=worst,
         false_alarms=int(np.count_nonzero(rejected & ~hit)), conservativeness=cons,
-        crosscheck=cross, timings=timings)
+        crosscheck=cross, timings=timings,
+        judged_pairs=tuple(dict.fromkeys(c for c, k in zip(judge_all.pair_codes, keep,
+                                                               strict=True) if k)),
+        always_ignored=always,
+        exact_pairs=(tuple(f"{a}-{b}" for a, b in exact_pairs.body_pairs)
+                     if exact_pairs is not None else ()),
+        exact_rejections=int(np.count_nonzero(exact_rejected)))
