@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -10,23 +11,45 @@ from modelctl.config import load_config
 from modelctl.model import forward
 from modelctl.safety.enclosure import check_enclosure
 from modelctl.safety.guard import SafetyGuard
+from modelctl.safety.rules import ExactPairs
+from modelctl.safety.spheres import body_names
 from modelctl.safety.surfaces import surfaces
-from modelctl.safety.verify import ExactGeometry, verify
+from modelctl.safety.verify import verify
 
 #: small in tests; the recorded runs use 20,000 (docs/performance.md)
 VERIFY_SAMPLES = 600
 
 
+#: configurations the judge samples to find the pairs in collision in every one of them
+ALWAYS_SAMPLES = 300
+
+
 def test_fitted_model_is_certified_and_misses_nothing(fitted):
-    _, _, model, spheres = fitted
+    _, urdf, model, spheres = fitted
     enclosure = check_enclosure(model, spheres)
     assert all(e.ok for e in enclosure), [e for e in enclosure if not e.ok]
     assert {e.kind for e in enclosure} >= {"mesh"}
+    sc = load_config(urdf, required=True).safety.self_collision
+    exact = ExactPairs(model, sc.exact, sc.exact_distance) if sc.exact else None
     Q = model.sample(np.random.default_rng(21), VERIFY_SAMPLES)
-    v = verify(model, spheres, Q, distance_samples=40, crosscheck_samples=10)
+    v = verify(model, spheres, Q, distance_samples=40, crosscheck_samples=10,
+               exact_pairs=exact, ignore=sc.ignore)
     assert v.missed == 0
     assert v.conservativeness.violations == 0
     assert 0.0 <= v.false_alarm_rate < 1.0          # reported; recorded in the docs
+    # every pair not joined by a joint is judged, but those always in collision
+    assert len(v.judged_pairs) + len(v.always_ignored) == len(separable(model))
+
+
+def test_fit_checks_the_unresolvable_pairs_exactly(fitted):
+    """The pairs the spheres cannot tell apart are in `exact`, none of them in `ignore`."""
+    name, urdf, _, spheres = fitted
+    sc = load_config(urdf, required=True).safety.self_collision
+    expected = {"ur5": {frozenset(("forearm_link", "wrist_2_link"))},
+                "panda": {frozenset(("panda_link5", "panda_link7"))}}[name]
+    assert expected <= {frozenset(p) for p in sc.exact}
+    assert not {frozenset(p) for p in sc.exact} & {frozenset(p) for p in sc.ignore}
+    assert not {frozenset(p) for p in sc.exact} & {frozenset(p) for p in spheres.body_pairs}
 
 
 def test_fitted_toml_is_readable_and_editable(fitted):
@@ -38,16 +61,59 @@ def test_fitted_toml_is_readable_and_editable(fitted):
     assert spheres.size == sum(len(s.radii) for s in cfg.safety.self_collision.spheres)
 
 
-class Judge:
-    """Exact geometry (coal) and mesh vertices against the table: never the spheres."""
+def separable(model) -> list[tuple[int, int]]:
+    """Joint (body) pairs that carry collision geometry and are not parent and child."""
+    parents = model.pin.parents
+    joints = sorted({int(o.parentJoint) for o in model.geometry.geometryObjects})
+    return [(a, b) for i, a in enumerate(joints) for b in joints[i + 1:]
+            if parents[a] != b and parents[b] != a]
 
-    def __init__(self, model, spheres, z_min) -> None:
-        self.model, self.exact, self.z_min = model, ExactGeometry(model, spheres), z_min
+
+def pair_geometry(model, body_pairs):
+    """A Pinocchio GeometryModel/Data with every element pair of ``body_pairs``."""
+    geometry = model.geometry.copy()
+    geometry.removeAllCollisionPairs()
+    objs = geometry.geometryObjects
+    wanted = {frozenset(p) for p in body_pairs}
+    owner = []
+    for a in range(len(objs)):
+        for b in range(a + 1, len(objs)):
+            key = frozenset((int(objs[a].parentJoint), int(objs[b].parentJoint)))
+            if len(key) == 2 and key in wanted:
+                geometry.addCollisionPair(pin.CollisionPair(a, b))
+                owner.append(key)
+    gdata = pin.GeometryData(geometry)
+    for request in gdata.collisionRequests:
+        request.enable_contact = True       # coal's boolean-only path misses collisions
+    return geometry, gdata, owner
+
+
+class Judge:
+    """Exact geometry (coal) on every pair of bodies not joined by a joint, except those in
+    collision in every one of ALWAYS_SAMPLES configurations (found here, not read from the
+    .toml), and mesh vertices against the table: never the spheres."""
+
+    def __init__(self, model, z_min) -> None:
+        self.model, self.z_min = model, z_min
+        self.data = model.pin.createData()
+        pairs = separable(model)
+        geometry, gdata, owner = pair_geometry(model, pairs)
+        hits = {p: 0 for p in map(frozenset, pairs)}
+        for q in model.sample(np.random.default_rng(99), ALWAYS_SAMPLES):
+            pin.computeCollisions(model.pin, self.data, geometry, gdata,
+                                  model.to_pinocchio(q), False)
+            for key in {k for k, r in zip(owner, gdata.collisionResults, strict=True)
+                        if r.isCollision()}:
+                hits[key] += 1
+        self.always = {p for p, n in hits.items() if n == ALWAYS_SAMPLES}
+        self.judged = [p for p in pairs if frozenset(p) not in self.always]
+        self.geometry, self.gdata, _ = pair_geometry(model, self.judged)
         self.surfaces = [s for s in surfaces(model) if s.joint != 0]
         self.ws = model.workspace()
 
     def self_collision(self, q: np.ndarray) -> bool:
-        return bool(self.exact.collides(q[None, :])[0])
+        return bool(pin.computeCollisions(self.model.pin, self.data, self.geometry,
+                                          self.gdata, self.model.to_pinocchio(q), True))
 
     def lowest(self, q: np.ndarray) -> float:
         forward(self.model, self.ws, q)
@@ -60,10 +126,15 @@ class Judge:
 
 
 def _setup(fitted):
-    name, urdf, model, spheres = fitted
+    name, urdf, model, _ = fitted
     cfg = load_config(urdf, required=True)
     guard = SafetyGuard.from_config(model, cfg, qp=True)
-    judge = Judge(model, spheres, cfg.safety.table.height)
+    judge = Judge(model, cfg.safety.table.height)
+    # the judge sees the pairs the spheres do not check (the exact ones) as well
+    joint = {link: j for j, link in enumerate(body_names(model))}
+    judged = {frozenset(p) for p in judge.judged}
+    assert {frozenset((joint[a], joint[b])) for a, b in cfg.safety.self_collision.exact
+            } <= judged
     rng = np.random.default_rng(5)
     starts = []
     for q in model.sample(rng, 400):
