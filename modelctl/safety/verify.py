@@ -13,10 +13,17 @@ checks that nothing is lost. For N configurations it compares the sphere model's
   and ignored pairs are excluded in both, so the two answer the same question. Collision
   requests run with contacts enabled: Pinocchio's default (boolean-only GJK) reported
   some deeply penetrating pairs as free;
-- **missed collisions**: the spheres say free while two checked geometries intersect.
-  The worst one (deepest penetration, coal's signed distance) is kept. Zero is what the
-  enclosure certificate (:mod:`.enclosure`) guarantees; a sample is the empirical check;
-- **false alarms**: the spheres reject a configuration whose geometry is apart;
+- **the guard's whole self-collision model** is judged (issue 12): it rejects a
+  configuration when a sphere pair overlaps or an exact pair
+  (:class:`~.rules.exact_pairs.ExactPairs`, checked on its geometry) is closer than its
+  safety distance; the judge is coal on *every* body pair not joined by a joint
+  (:func:`separable_pairs`) except the ``ignore``d pairs that intersect in every sample
+  (those no configuration separates);
+- **missed collisions**: the model says free while two judged geometries intersect.
+  The worst one (deepest penetration, coal's signed distance; meshes report 0 once their
+  surfaces cross) is kept. Zero is what the enclosure certificate (:mod:`.enclosure`) and
+  the exact pairs' soundness guarantee; a sample is the empirical check;
+- **false alarms**: the model rejects a configuration whose judged geometry is apart;
 - **conservativeness**, on the first ``distance_samples`` configurations: coal's signed
   geometry distance against the sphere distance. The sphere model's margin includes the
   ``buffer`` (margin = |c_i - c_j| - r_i - r_j - buffer), so the like-for-like sphere

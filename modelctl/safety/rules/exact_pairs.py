@@ -241,7 +241,10 @@ class ExactPairs(Rule):
         k = self._worst
         if k < 0:
             return ""
-        how = "meshes" if self.on_mesh[k] else "convex hulls"
+        x, y = self.geometry_pairs[k]
+        convex = self.elements[x].mesh is None and self.elements[y].mesh is None
+        how = ("meshes" if self.on_mesh[k] else "convex geometry" if convex
+               else "convex hulls")
         return (f"{self.names[k]} ({self.codes[k]}): distance {self.distances[k]:.4f} m "
                 f"({how}), safety distance {self.buffer:.4f} m")
 
