@@ -41,6 +41,7 @@ witness points (:mod:`..point_jacobians`, mimic joints included).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -174,6 +175,7 @@ class ExactPairs(Rule):
         self._jacobians = PointJacobians(model)
         self._Ja = np.zeros((3, model.nv))
         self._Jb = np.zeros((3, model.nv))
+        self._n = np.zeros(3)
         self._state: SafetyState | None = None
 
     # -- evaluation ---------------------------------------------------------------------
@@ -261,12 +263,13 @@ class ExactPairs(Rule):
         self._ensure(state)
         self._jacobians.update(state.q)
         for k, (x, y) in enumerate(self.geometry_pairs):
-            n = self.witness_b[k] - self.witness_a[k]
-            length = float(np.linalg.norm(n))
+            n = self._n
+            np.subtract(self.witness_b[k], self.witness_a[k], out=n)
+            length = math.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
             if self.distances[k] > 0.0 and length > 1e-9:
                 n /= length
             else:                                    # touching: coal's normal
-                n = self.normals[k]
+                n[:] = self.normals[k]
             self._jacobians.point(self.elements[x].joint, self.witness_a[k], self._Ja)
             self._jacobians.point(self.elements[y].joint, self.witness_b[k], self._Jb)
             np.subtract(self._Ja, self._Jb, out=self._Ja)

@@ -69,3 +69,24 @@ def test_a_urdf_without_configuration_gets_a_tool_table_check(tmp_path, urdf_dir
     model = RobotModel.from_urdf(urdf)
     guard = SafetyGuard.from_config(model, load_config(urdf))
     assert [r.name for r in guard.rules] == ["joint_limits", "velocity", "table"]
+
+
+def test_exact_pairs_and_their_safety_distance(tmp_path, urdf_dir):
+    urdf = tmp_path / "arm.urdf"
+    shutil.copy(urdf_dir / "schunk_5dof.urdf", urdf)
+    spheres = "[[self_collision.spheres]]\nlink = 'link3'\nradius = 0.1\ncentres = [[0, 0, 0]]\n"
+    (tmp_path / "arm.toml").write_text(
+        "[self_collision]\nbuffer = 0.004\nexact = [['base_link', 'link3']]\n" + spheres)
+    sc = load_config(urdf).safety.self_collision
+    assert sc.exact == (("base_link", "link3"),) and sc.exact_distance == 0.004  # = buffer
+    (tmp_path / "arm.toml").write_text(
+        "[self_collision]\nexact_buffer = 0.002\nexact = [['base_link', 'link3']]\n" + spheres)
+    sc = load_config(urdf).safety.self_collision
+    assert sc.buffer == 0.005 and sc.exact_distance == 0.002
+    (tmp_path / "arm.toml").write_text(
+        "[self_collision]\nexact = [['base_link', 'link3'], ['link3', 'link9']]\n" + spheres)
+    with pytest.raises(ConfigError) as info:
+        SafetyGuard.from_config(RobotModel.from_urdf(urdf), load_config(urdf))
+    assert str(info.value) == (f"{tmp_path / 'arm.toml'}: [self_collision] exact names link "
+                               "'link9', which the URDF does not have; correct the name or "
+                               "remove the pair")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import tomllib
+from pathlib import Path
 
 import pytest
 
@@ -59,3 +60,19 @@ def test_write_is_atomic(tmp_path, monkeypatch):
         write_atomically(path, "newer\n")
     assert path.read_text() == "new\n"                 # untouched
     assert sorted(p.name for p in tmp_path.iterdir()) == ["arm.toml"]   # no temp file left
+
+
+def test_exact_pairs_are_written_with_their_evidence(arm):
+    from modelctl.safety.acm import PairEvidence
+    from modelctl.safety.settings import _self_collision
+    from modelctl.safety.sphere_file import self_collision_text
+    evidence = [PairEvidence("base_link", "link3", "exact", 12, 300),
+                PairEvidence("base_link", "link4", "never", 0, 300),
+                PairEvidence("link1", "link3", "always", 300, 300)]
+    text = self_collision_text(arm, [], evidence, 0.002, 0.005, "(test)")
+    assert '["base_link", "link3"],   # geometry in collision in 12 of 300 samples' in text
+    data = tomllib.loads(text)["self_collision"]
+    assert data["exact"] == [["base_link", "link3"]] and data["ignore"] == [["link1", "link3"]]
+    entry = {"link": "a", "centres": [[0, 0, 0]], "radii": [0.1]}
+    sc = _self_collision(Path("arm.toml"), {**data, "spheres": [entry]})
+    assert sc.exact == (("base_link", "link3"),) and sc.ignore == (("link1", "link3"),)

@@ -144,3 +144,32 @@ def test_collision_verdicts_match_signed_distances(shipped, shipped_result):
     assert exact.distances(q)[0, k] == pytest.approx(-0.0371, abs=1e-4)
     assert exact.pair_collisions(q)[0, k] and exact.collides(q)[0]
     assert shipped_result.conservativeness.coal_contradictions == 0
+
+
+def test_ignored_pairs_are_judged_and_exact_pairs_protect_them(shipped, urdf_dir):
+    """An ignored pair that can collide shows up as missed collisions (the hole issue 12
+    closes); checked as an exact pair instead, nothing is missed."""
+    import dataclasses
+
+    from modelctl.safety.rules import ExactPairs
+    model, _ = shipped
+    settings = load_config(urdf_dir / "schunk_5dof.urdf", required=True).safety.self_collision
+    pair = ("base_link", "link3")
+    Q = model.sample(np.random.default_rng(5), 800)
+    ignoring = SphereModel.from_settings(model, dataclasses.replace(settings, ignore=(pair,)))
+    v = verify(model, ignoring, Q, distance_samples=10, crosscheck_samples=5, ignore=(pair,))
+    assert v.missed > 0 and set(v.missed_by_pair) == {"base_link-link3"}
+    assert "base_link-link3" in v.judged_pairs and not v.always_ignored
+    exact = dataclasses.replace(settings, exact=(pair,))
+    spheres = SphereModel.from_settings(model, exact)
+    assert pair not in spheres.body_pairs
+    rule = ExactPairs(model, (pair,), exact.exact_distance)
+    v = verify(model, spheres, Q, distance_samples=10, crosscheck_samples=5, exact_pairs=rule)
+    assert v.missed == 0 and v.exact_rejections > 0 and v.exact_pairs == ("base_link-link3",)
+    # on configurations where the ignored pair always collides, it is not judged
+    hits = ExactGeometry(model, body_pairs=(pair,)).collides(Q)
+    assert 5 < np.count_nonzero(hits) < len(Q)
+    v = verify(model, ignoring, Q[hits], distance_samples=5, crosscheck_samples=2,
+               ignore=(pair,))
+    assert v.always_ignored == ("base_link-link3",) and v.missed == 0
+    assert "base_link-link3" not in v.judged_pairs
