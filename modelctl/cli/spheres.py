@@ -7,6 +7,12 @@ configurations (:mod:`modelctl.safety.acm`), certifies the enclosure
 ``.toml`` beside the URDF (created with a ``[model]`` and a ``[table]`` to check if
 missing; atomically). Exit 0 when the written model is certified, 1 when not, 2 on bad input.
 
+Re-fitting never makes a model worse: when the ``.toml`` already has a certified sphere
+model, both are judged on the same samples (missed collisions first, then false alarms
+of spheres and exact pairs together, against coal on every pair but the always-colliding
+ones), and the existing one is kept (nothing written) unless the fitted one is better or
+``--replace`` is given.
+
 Which link pairs are not checked by spheres (issue 12):
 
 - ``ignore``: only pairs in collision in *every* sample (MoveIt's "always"): no
@@ -25,11 +31,13 @@ from __future__ import annotations
 import argparse
 import time
 import tomllib
+from pathlib import Path
 
 import numpy as np
 
 from modelctl.cli._common import add_urdf_argument, load_arm, positive_int, print_json
 from modelctl.config import config_path_for
+from modelctl.errors import ModelctlError
 from modelctl.kinematics.chain import Chain
 from modelctl.model import RobotModel
 from modelctl.resources import ARM_URDF
@@ -91,6 +99,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "geometry is apart (default 0.5)")
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--dry-run", action="store_true", help="print the section, write nothing")
+    f.add_argument("--replace", action="store_true",
+                   help="write the fitted model even where the existing one judges better")
     f.add_argument("--json", action="store_true", help="print one JSON object")
     f.set_defaults(run=run_fit)
 
@@ -112,19 +122,41 @@ def _table_height(model: RobotModel, spheres: SphereModel) -> float:
     return float(min(0.0, round(min(lows) - 0.011, 3)))
 
 
-def _combined_false_alarms(model: RobotModel, spheres: SphereModel, samples: PairSamples,
-                           ignore: tuple[tuple[str, str], ...],
-                           exact: tuple[tuple[str, str], ...], buffer: float) -> float:
-    """The fraction of the fitting samples that spheres or exact pairs reject while the
-    geometry of every pair but the ignored ones is apart."""
+def _judge(model: RobotModel, spheres: SphereModel, exact: tuple[tuple[str, str], ...],
+           exact_buffer: float, samples: PairSamples,
+           always: tuple[tuple[str, str], ...]) -> tuple[int, float]:
+    """(missed collisions, false-alarm rate) of spheres and exact pairs together on the
+    fitting samples, judged on every sampled pair but the ``always`` colliding ones."""
     margin, _ = spheres.batch_min(Chain.from_model(model), samples.q, pairs=False)
     rejected = margin < 0.0
     if exact:
-        rejected |= ExactPairs(model, exact, buffer).batch_margin(samples.q) < 0.0
-    skip = {frozenset(p) for p in ignore}
+        rejected |= ExactPairs(model, exact, exact_buffer).batch_margin(samples.q) < 0.0
+    skip = {frozenset(p) for p in always}
     judged = [k for k, p in enumerate(samples.pairs) if frozenset(p) not in skip]
     hit = samples.hits[:, judged].any(axis=1) if judged else np.zeros(len(margin), bool)
-    return float((rejected & ~hit).mean())
+    return int((~rejected & hit).sum()), float((rejected & ~hit).mean())
+
+
+def _existing(model: RobotModel, path: Path, samples: PairSamples,
+              always: tuple[tuple[str, str], ...]) -> dict[str, object] | None:
+    """The sphere model already beside the URDF, judged as :func:`_judge` judges the fitted
+    one (None: no readable, certified ``[self_collision]`` with spheres there)."""
+    if not path.exists():
+        return None
+    try:
+        raw = tomllib.loads(path.read_text()).get("self_collision")
+        if not raw or not raw.get("spheres"):
+            return None
+        settings = _self_collision(path, raw)
+        spheres = SphereModel.from_settings(model, settings, path)
+        certified = all(r.ok for r in check_enclosure(model, spheres))
+        missed, rate = _judge(model, spheres, settings.exact, settings.exact_distance,
+                              samples, always)
+    except (ModelctlError, tomllib.TOMLDecodeError, ValueError):
+        return None                  # unreadable: the fitted model replaces it
+    if not certified:
+        return None
+    return {"spheres": spheres.size, "missed": missed, "false_alarm_rate": rate}
 
 
 def run_fit(args: argparse.Namespace) -> int:
@@ -162,7 +194,13 @@ def run_fit(args: argparse.Namespace) -> int:
                                         path)
     enclosure = check_enclosure(model, spheres)
     certified = all(r.ok for r in enclosure)
-    combined = _combined_false_alarms(model, spheres, samples, ignore, exact, args.buffer)
+    fitted_missed, combined = _judge(model, spheres, exact, args.buffer, samples, ignore)
+    existing = _existing(model, path, samples, ignore)
+    keep = (existing is not None and not args.replace and certified
+            and (existing["missed"], existing["false_alarm_rate"])
+            <= (fitted_missed, combined))
+    if keep:
+        args.dry_run = True          # write nothing: the existing model judges better
     if path.exists():
         text = replace_self_collision(path.read_text(), text_section)
     else:
@@ -171,6 +209,8 @@ def run_fit(args: argparse.Namespace) -> int:
     if not args.dry_run:
         write_atomically(path, text)
     summary = {"urdf": str(model.urdf.path), "toml": str(path), "written": not args.dry_run,
+               "kept_existing": keep, "existing": existing,
+               "missed_on_fit_samples": fitted_missed,
                "spheres": spheres.size, "elements": len(judged.fitted),
                "checked_sphere_pairs": len(spheres.pair_i),
                "refinement_rounds": judged.rounds,
@@ -205,6 +245,13 @@ def run_fit(args: argparse.Namespace) -> int:
                       f"its geometry (in collision in {e.collisions} of {e.samples} samples)")
         print(f"enclosure {'certified' if certified else 'NOT certified'}; shallowest point "
               f"{-summary['worst_slack_m'] * 1000:.2f} mm inside (worst element)")
+        if keep:
+            assert existing is not None
+            print(f"kept the existing sphere model of {path} ({existing['spheres']} spheres): "
+                  f"on the same {n} samples it misses {existing['missed']} collision(s) and "
+                  f"rejects {100 * float(existing['false_alarm_rate']):.2f} % falsely, the "
+                  f"fitted one {fitted_missed} and {100 * combined:.2f} %; nothing written "
+                  "(--replace writes the fitted one)")
         print(f"time: fit {t_total_fit:.1f} s, total {elapsed:.1f} s"
               + ("" if args.dry_run else f"; written to {path}"))
     return 0 if certified else 1

@@ -1,0 +1,31 @@
+"""``modelctl spheres fit`` on the shipped arm: re-fitting never makes a model worse."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+from modelctl.cli import main
+
+#: small, to keep the test short; the recorded re-fit uses the defaults (docs/performance.md)
+ARGS = ["--samples", "200", "--max-spheres", "12", "--json"]
+
+
+def test_refit_keeps_the_better_hand_tuned_model_unless_replace(tmp_path, urdf_dir, capsys):
+    for name in ("schunk_5dof.urdf", "schunk_5dof.toml"):
+        shutil.copy(urdf_dir / name, tmp_path / name)
+    toml = tmp_path / "schunk_5dof.toml"
+    before = toml.read_bytes()
+    assert main(["spheres", "fit", "--urdf", str(tmp_path / "schunk_5dof.urdf"), *ARGS]) == 0
+    out = json.loads(capsys.readouterr().out)
+    # judged on the same samples: the hand-tuned model rejects fewer free configurations
+    assert out["kept_existing"] is True and out["written"] is False
+    assert out["existing"]["missed"] == 0 and out["missed_on_fit_samples"] == 0
+    assert out["existing"]["false_alarm_rate"] < out["false_alarm_rate_with_exact_on_fit_samples"]
+    assert toml.read_bytes() == before                      # nothing written
+    # --replace writes the fitted model all the same (the user's call)
+    assert main(["spheres", "fit", "--urdf", str(tmp_path / "schunk_5dof.urdf"), *ARGS,
+                 "--replace"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["kept_existing"] is False and out["written"] is True
+    assert toml.read_bytes() != before and b"[arm]" in toml.read_bytes()   # other sections kept
