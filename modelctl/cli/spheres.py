@@ -5,13 +5,14 @@ Fits spheres to every collision element of the URDF (meshes and primitives,
 configurations (:mod:`modelctl.safety.acm`), certifies the enclosure
 (:mod:`modelctl.safety.enclosure`) and writes the ``[self_collision]`` section into the
 ``.toml`` beside the URDF (created with a ``[model]`` and a ``[table]`` to check if
-missing; atomically). Exit 0 when the written model is certified, 1 when not, 2 on bad input.
+missing; atomically). Exit 0 when the written (or kept) model is certified, 1 when not, 2 on
+bad input.
 
 Re-fitting never makes a model worse: when the ``.toml`` already has a certified sphere
 model, both are judged on the same samples (missed collisions first, then false alarms
 of spheres and exact pairs together, against coal on every pair but the always-colliding
-ones), and the existing one is kept (nothing written) unless the fitted one is better or
-``--replace`` is given.
+ones), and the existing one is kept (nothing written) unless the fitted one is certified
+and better, or ``--replace`` is given.
 
 Which link pairs are not checked by spheres (issue 12):
 
@@ -196,19 +197,19 @@ def run_fit(args: argparse.Namespace) -> int:
     certified = all(r.ok for r in enclosure)
     fitted_missed, combined = _judge(model, spheres, exact, args.buffer, samples, ignore)
     existing = _existing(model, path, samples, ignore)
-    keep = (existing is not None and not args.replace and certified
-            and (existing["missed"], existing["false_alarm_rate"])
-            <= (fitted_missed, combined))
-    if keep:
-        args.dry_run = True          # write nothing: the existing model judges better
+    # the existing (certified) model stays unless the fitted one is certified and better
+    keep = existing is not None and not args.replace and (
+        not certified or (existing["missed"], existing["false_alarm_rate"])
+        <= (fitted_missed, combined))
+    write = not (args.dry_run or keep)    # kept: the existing model judges better
     if path.exists():
         text = replace_self_collision(path.read_text(), text_section)
     else:
         text = default_sections(model, _table_height(model, spheres)) + text_section
     elapsed = time.perf_counter() - t0
-    if not args.dry_run:
+    if write:
         write_atomically(path, text)
-    summary = {"urdf": str(model.urdf.path), "toml": str(path), "written": not args.dry_run,
+    summary = {"urdf": str(model.urdf.path), "toml": str(path), "written": write,
                "kept_existing": keep, "existing": existing,
                "missed_on_fit_samples": fitted_missed,
                "spheres": spheres.size, "elements": len(judged.fitted),
@@ -253,5 +254,5 @@ def run_fit(args: argparse.Namespace) -> int:
                   f"fitted one {fitted_missed} and {100 * combined:.2f} %; nothing written "
                   "(--replace writes the fitted one)")
         print(f"time: fit {t_total_fit:.1f} s, total {elapsed:.1f} s"
-              + ("" if args.dry_run else f"; written to {path}"))
-    return 0 if certified else 1
+              + (f"; written to {path}" if write else ""))
+    return 0 if certified or keep else 1
