@@ -56,6 +56,11 @@ from modelctl.safety.sphere_file import (
 )
 from modelctl.safety.spheres import SphereModel
 
+#: default of ``--unresolvable``. Measured (docs/performance.md, "Sphere fitting"): at 0.5
+#: the UR5 has 3 exact pairs and 28 % false alarms, the Panda 1 and 41 %; at 0.2, 4 and
+#: 6.8 %, 3 and 20 %, for a guard check of about 0.4 ms and 0.17 ms per call
+UNRESOLVABLE = 0.2
+
 
 def _nonnegative(text: str) -> float:
     try:
@@ -94,10 +99,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     f.add_argument("--false-alarms", type=_fraction, default=0.03, metavar="F",
                    help="split spheres of the worst pairs until at most this fraction of the "
                    "samples are false alarms, within the budget (default 0.03)")
-    f.add_argument("--unresolvable", type=_fraction, default=0.5, metavar="F",
+    f.add_argument("--unresolvable", type=_fraction, default=UNRESOLVABLE, metavar="F",
                    help="check on its exact geometry (coal), not by spheres, a link pair whose "
                    "spheres overlap in at least this fraction of the samples where its "
-                   "geometry is apart (default 0.5)")
+                   f"geometry is apart (default {UNRESOLVABLE}; lower: fewer false alarms, "
+                   "a slower guard)")
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--dry-run", action="store_true", help="print the section, write nothing")
     f.add_argument("--replace", action="store_true",
