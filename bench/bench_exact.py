@@ -23,7 +23,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 from bench.reference import ratio, reference_us
 from modelctl.cli import main as cli
@@ -57,22 +56,9 @@ def _rule_figures(model: RobotModel, rule: ExactPairs, Q: np.ndarray, mesh_apart
     return us, false
 
 
-def _mesh_distances(model: RobotModel, rule: ExactPairs, Q: np.ndarray) -> np.ndarray:
-    """(N, P) coal distances of the rule's element pairs on the meshes (Pinocchio)."""
-    geometry = model.geometry.copy()
-    geometry.removeAllCollisionPairs()
-    for a, b in rule.geometry_pairs:
-        geometry.addCollisionPair(pin.CollisionPair(a, b))
-    data, gdata = model.pin.createData(), pin.GeometryData(geometry)
-    out = np.empty((Q.shape[0], rule.rows))
-    for n, q in enumerate(Q):
-        pin.computeDistances(model.pin, data, geometry, gdata, model.to_pinocchio(q))
-        out[n] = [r.min_distance for r in gdata.distanceResults]
-    return out
-
-
 def main() -> None:
     from tests.modelctl.anyarm.conftest import ARMS, share_dir
+    from tests.modelctl.anyarm.test_exact_pairs import coal_distances
     ref = reference_us()
     print(f"reference (FK + frame Jacobian): {ref:.2f} µs")
     share = share_dir()
@@ -91,7 +77,7 @@ def main() -> None:
             Q = model.sample(np.random.default_rng(3), SAMPLES)
             mesh = ExactPairs(model, sc.exact, sc.exact_distance)
             hull = ExactPairs(model, sc.exact, sc.exact_distance, meshes=False)
-            apart = _mesh_distances(model, mesh, Q).min(axis=1) >= sc.exact_distance
+            apart = coal_distances(model, mesh, Q).min(axis=1) >= sc.exact_distance
             t_hull, f_hull = _rule_figures(model, hull, Q, apart)
             t_mesh, f_mesh = _rule_figures(model, mesh, Q, apart)
             guard = SafetyGuard.from_config(model, cfg, qp=False)

@@ -42,19 +42,32 @@ def _per_call_us(fn: Callable[[], object], calls: int = 2000, blocks: int = 15) 
     return float(np.median(samples))
 
 
+def _start() -> np.ndarray:
+    """The stream's first configuration: the tcp 0.1 m above the table, pointing down."""
+    return schunk.ik([0.40, 0.0, 0.10], 1.2)
+
+
+def _push(q: np.ndarray) -> np.ndarray | None:
+    """The next command of the stream from q: the tcp 1.5 mm forward and 1.5 mm down (at
+    most 0.004 rad per joint), or None where the closed form has no solution."""
+    target = schunk.position(q) + np.array([0.0015, 0.0, -0.0015])
+    try:
+        cmd = schunk.ik(target, q[1] + q[2] + q[3])
+    except ValueError:
+        return None
+    return q + np.clip(cmd - q, -0.004, 0.004)
+
+
 def _stream(guard: SafetyGuard, cycles: int = 400
             ) -> tuple[np.ndarray, dict[str, int], np.ndarray]:
     """Per-cycle guard time (us) pushing the tool down and forward into the table, its
     statuses, and the times of the projected cycles alone."""
-    q = schunk.ik([0.40, 0.0, 0.10], 1.2)
+    q = _start()
     times, statuses, projected = [], {}, []
     for _ in range(cycles):
-        target = schunk.position(q) + np.array([0.0015, 0.0, -0.0015])
-        try:
-            cmd = schunk.ik(target, q[1] + q[2] + q[3])
-        except ValueError:
+        cmd = _push(q)
+        if cmd is None:
             break
-        cmd = q + np.clip(cmd - q, -0.004, 0.004)
         t0 = time.perf_counter_ns()
         out, verdict = guard.filter(q, cmd, DT)
         times.append((time.perf_counter_ns() - t0) / 1e3)
@@ -69,15 +82,12 @@ def _replayed(guard: SafetyGuard, projected: int) -> float:
     """Median time of the projected cycles of :func:`_stream`'s commands, recorded first
     and then filtered back to back: what the guard costs without the stream's own IK
     between its calls (which evicts the guard's code and data from the caches)."""
-    q = schunk.ik([0.40, 0.0, 0.10], 1.2)
+    q = _start()
     commands = []
     for _ in range(400):
-        target = schunk.position(q) + np.array([0.0015, 0.0, -0.0015])
-        try:
-            cmd = schunk.ik(target, q[1] + q[2] + q[3])
-        except ValueError:
+        cmd = _push(q)
+        if cmd is None:
             break
-        cmd = q + np.clip(cmd - q, -0.004, 0.004)
         out, _ = guard.filter(q, cmd, DT)
         commands.append((q.copy(), cmd))
         q = out.copy()
@@ -172,7 +182,7 @@ def main() -> None:
 
     print("\nQP solve alone (5 variables, the guard's rows), median us")
     g = SafetyGuard.from_config(model, config, qp=True)
-    q0 = schunk.ik([0.40, 0.0, 0.10], 1.2)
+    q0 = _start()
     cmd = q0 + np.array([0.0, 0.06, 0.0, 0.0, 0.0])
     prev = g._prev_state(q0, 1.0)
     proj = g.projection
