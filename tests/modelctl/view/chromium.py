@@ -13,6 +13,7 @@ import tempfile
 import threading
 import time
 import urllib.request
+from pathlib import Path
 from typing import Any
 
 FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
@@ -31,7 +32,8 @@ class Chromium:
         exe = chromium_path()
         if exe is None:
             raise RuntimeError("no chromium on PATH")
-        self._profile = tempfile.TemporaryDirectory(prefix="modelctl-chromium-")
+        self._profile = tempfile.TemporaryDirectory(prefix="modelctl-chromium-",
+                                                    ignore_cleanup_errors=True)
         self.proc = subprocess.Popen([exe, *FLAGS, f"--user-data-dir={self._profile.name}",
                                       "about:blank"], stdout=subprocess.DEVNULL,
                                      stderr=subprocess.PIPE, text=True)
@@ -94,6 +96,14 @@ class Chromium:
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait(10)
+        # Chromium's helper processes may still write to the profile for a moment after
+        # the browser exits ("Directory not empty"): retry, then leave it to the OS
+        folder = Path(self._profile.name)
+        for _ in range(10):
+            shutil.rmtree(folder, ignore_errors=True)
+            if not folder.exists():
+                break
+            time.sleep(0.2)
         self._profile.cleanup()
 
     def __enter__(self) -> Chromium:
