@@ -159,11 +159,16 @@ class ExactPairs(Rule):
         n = self.rows
         # built once: transforms, requests and results, the per-pair buffers
         self._transforms = {k: coal.Transform3s() for k in elements}
-        self._R = np.zeros((3, 3))
-        self._t = np.zeros(3)
+        self._transform_list = [self._transforms[k] for k in elements]
+        self._element_joints = np.array([e.joint for e in elements.values()], dtype=int)
+        self._element_R = np.array([e.rotation for e in elements.values()]).reshape(-1, 3, 3)
+        self._element_t = np.array([e.translation for e in elements.values()]).reshape(-1, 3)
+        self._R = np.zeros((len(elements), 3, 3))
+        self._t = np.zeros((len(elements), 3))
         self._request = coal.DistanceRequest()
         self._results = [coal.DistanceResult() for _ in range(n)]
-        #: per element pair: distance (m), witness points (world), normal a -> b, stage
+        #: per element pair: distance (m), witness points (world) and normal a -> b (filled
+        #: by :meth:`linearize`), whether the mesh stage ran
         self.distances = np.zeros(n)
         self.margins = np.zeros(n)
         self.witness_a = np.zeros((n, 3))
@@ -180,27 +185,31 @@ class ExactPairs(Rule):
 
     # -- evaluation ---------------------------------------------------------------------
     def _place(self, placements: np.ndarray) -> None:
-        """Each element's world placement from the joints' (rotation row-major, origin)."""
-        R, t = self._R, self._t
-        for k, e in self.elements.items():
-            H = placements[e.joint]
-            Rj = H[:9].reshape(3, 3)
-            np.matmul(Rj, e.rotation, out=R)
-            np.matmul(Rj, e.translation, out=t)
-            t += H[9:12]
-            T = self._transforms[k]
-            T.setRotation(R)
-            T.setTranslation(t)
+        """Each element's world placement from the joints' (rotation row-major, origin),
+        all elements in two batched products."""
+        H = placements[self._element_joints]                       # (E, 12)
+        Rj = H[:, :9].reshape(-1, 3, 3)
+        np.matmul(Rj, self._element_R, out=self._R)
+        np.matmul(Rj, self._element_t[:, :, None], out=self._t[:, :, None])
+        self._t += H[:, 9:12]
+        for i, T in enumerate(self._transform_list):
+            T.setRotation(self._R[i])
+            T.setTranslation(self._t[i])
 
     def _distance(self, k: int, a: coal.CollisionGeometry, b: coal.CollisionGeometry,
                   x: int, y: int) -> float:
         r = self._results[k]
         r.clear()
-        d = coal.distance(a, self._transforms[x], b, self._transforms[y], self._request, r)
-        self.witness_a[k] = r.getNearestPoint1()
-        self.witness_b[k] = r.getNearestPoint2()
-        self.normals[k] = r.normal
-        return float(d)
+        return float(coal.distance(a, self._transforms[x], b, self._transforms[y],
+                                   self._request, r))
+
+    def _witnesses(self) -> None:
+        """Witness points and normals of the last evaluation, from coal's results (only
+        the QP rows need them; a check does not pay for copying them)."""
+        for k, r in enumerate(self._results):
+            self.witness_a[k] = r.getNearestPoint1()
+            self.witness_b[k] = r.getNearestPoint2()
+            self.normals[k] = r.normal
 
     def evaluate(self, q: np.ndarray, placements: np.ndarray) -> float:
         """Every element pair's distance and margin at ``q`` (joint placements given)."""
@@ -261,6 +270,7 @@ class ExactPairs(Rule):
         if not self.rows:
             return
         self._ensure(state)
+        self._witnesses()
         self._jacobians.update(state.q)
         for k, (x, y) in enumerate(self.geometry_pairs):
             n = self._n
