@@ -52,11 +52,6 @@ MAX_STACK = 512
 _memo: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
 
-def joint_table(chain: Chain) -> np.ndarray:
-    """(nj, 20): the kernels' joint table (:func:`.kernels.pack_chain`)."""
-    return kernels.pack_chain(chain)
-
-
 def joint_intervals(lower: np.ndarray, upper: np.ndarray, table: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Per coordinate of q, the interval the branch and bound splits (lower, upper);
@@ -75,7 +70,7 @@ def far_pairs(chain: Chain, lower: np.ndarray, upper: np.ndarray, joints: np.nda
               limit: np.ndarray, max_boxes: int = MAX_BOXES) -> tuple[np.ndarray, np.ndarray]:
     """(proven, boxes): per pair, whether it provably never overlaps inside the limits
     (|c_i - c_j| > limit everywhere), and the boxes its proof (or refutation) took."""
-    table = joint_table(chain)
+    table = kernels.pack_chain(chain)
     lo, hi = joint_intervals(lower, upper, table)
     key = hashlib.sha1(b"".join(np.ascontiguousarray(a, dtype=float).tobytes() for a in (
         table, lo, hi, joints, local, pair_i, pair_j, limit)) + str(max_boxes).encode()

@@ -97,9 +97,9 @@ class SphereModel:
 
     @classmethod
     def from_settings(cls, model: RobotModel, settings: SelfCollisionSettings,
-                      path: Path | None = None, prune: bool = True) -> SphereModel:
-        """The model of a ``[self_collision]`` section; with ``prune``, sphere pairs
-        proven never to overlap within the joint limits are left out (:mod:`.pruning`)."""
+                      path: Path | None = None) -> SphereModel:
+        """The model of a ``[self_collision]`` section; sphere pairs proven never to overlap
+        within the joint limits are left out (:mod:`.pruning`; :meth:`unpruned` has them)."""
         where0 = f"{path or model.urdf.path}: [[self_collision.spheres]]"
         joint_of_link = {}
         for j, link in enumerate(body_names(model)):
@@ -161,7 +161,7 @@ class SphereModel:
         codes = np.array(code, dtype=int)
         local = np.array([r[3] for r in rows]).reshape(-1, 3)
         candidates = None
-        if prune and len(pi):
+        if len(pi):
             far, _ = far_pairs(Chain.from_model(model), model.lower, model.upper, joints,
                                local, pi, pj, radii[pi] + radii[pj] + settings.buffer)
             if far.any():
@@ -184,7 +184,6 @@ class SphereModel:
                    **_pair_arrays(model.pin.njoints, joints, local, radii, settings.buffer, pi, pj,
                                    codes),
                    **arrays)
-
 
     # -- evaluation ------------------------------------------------------------------
     def world_centres(self, R: np.ndarray, p: np.ndarray, out: np.ndarray | None = None

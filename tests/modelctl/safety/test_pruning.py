@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from modelctl.kinematics.chain import Chain
 from modelctl.model import RobotModel
-from modelctl.safety import pruning
+from modelctl.safety import kernels, pruning
 from modelctl.safety.settings import SelfCollisionSettings, SphereSpec
 from modelctl.safety.spheres import SphereModel
 
@@ -29,7 +29,7 @@ def _frame_point(model: RobotModel, data, q: np.ndarray, joint: int, stop: int,
 @settings(max_examples=60, deadline=None)
 @given(data=st.data())
 def test_ball_encloses_every_position_over_the_box(arm: RobotModel, data):
-    table = pruning.joint_table(Chain.from_model(arm))
+    table = kernels.pack_chain(Chain.from_model(arm))
     lo0, hi0 = pruning.joint_intervals(arm.lower, arm.upper, table)
     joint = data.draw(st.integers(1, arm.pin.njoints - 1))
     ancestors = [0]
