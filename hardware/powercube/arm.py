@@ -42,6 +42,11 @@ THESIS_JOINT_LIMITS: tuple[Limits, ...] = (
 THESIS_GRIPPER_LIMITS = Limits(0.001, 0.060, 0.082, 0.2)
 
 
+#: every short state byte as its flag value, built once (the cyclic command returns one per
+#: joint per cycle; constructing an IntFlag costs microseconds)
+_SHORT_STATES: tuple[p.ShortState, ...] = tuple(p.ShortState(b) for b in range(256))
+
+
 @dataclass(frozen=True)
 class ArmConfig:
     """How :class:`PowerCubeArm` opens and prepares the arm. ``init`` is a vendor init
@@ -185,7 +190,7 @@ class PowerCubeArm:
                     drv.set_sync_motion(m, c.sync_motion)
             self._use_0x62 = all(p.supports_pos_state_dio(drv.info[j].version)
                                  for j in c.joint_ids)
-            self._cyclic = drv.cyclic(c.joint_ids, horizon=c.horizon, max_dt=c.max_dt)
+            self._cyclic = CyclicStep(drv, c.joint_ids, horizon=c.horizon, max_dt=c.max_dt)
             self._cyclic.prime()
             if c.gripper_id is not None:
                 self._gripper = Gripper(drv, c.gripper_id, vel=c.gripper_vel, acc=c.gripper_acc,
@@ -295,7 +300,7 @@ class PowerCubeArm:
         if self._gripper is not None and self._gripper.cutting:
             self._gripper.poll()
         return ArmState(cyc.timestamp, self._map.to_model(cyc.position),
-                        tuple(p.ShortState(int(s)) for s in cyc.short_state))
+                        tuple(map(_SHORT_STATES.__getitem__, cyc.short_state.tolist())))
 
     def cut(self) -> None:
         """Start a cut (close the cutter, reopen it) and return at once; :meth:`send`

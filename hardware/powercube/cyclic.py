@@ -2,31 +2,31 @@
 
 One extended step command per joint per cycle plus the start broadcast, the scheme of the
 IPA and KTH drivers. It uses the public API of :class:`~.driver.PowerCube` and of its
-:class:`~.transport.Transport` only.
+:class:`~.transport.Transport` only; the driver knows nothing of it (the arm builds it:
+``CyclicStep(driver, joints, horizon=..., max_dt=...)``). Its reply deadline is measured on
+the wire's clock, :attr:`.transport.Transport.now`, as every deadline of the transport.
 """
 
 from __future__ import annotations
 
 import math
 import struct
-import time
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, NoReturn
+from typing import NoReturn
 
 import can
 import numpy as np
 
 from . import protocol as p
+from .driver import PowerCube
 from .errors import CommandError, LimitError, PowerCubeError, UnexpectedReply
 from .transport import Pending
-
-if TYPE_CHECKING:
-    from .driver import PowerCube
 
 #: Relative and absolute slack of the velocity check (float32 on the wire, float64 here):
 #: a command the guard accepted at exactly the limit passes.
 _VEL_TOL = 1e-6
 _ABS_TOL = 1e-9
+_NOT_OK = int(p.ShortState.NOT_OK)
 
 
 class CyclicStep:
@@ -49,8 +49,8 @@ class CyclicStep:
     :attr:`position`, :attr:`short_state` and :attr:`dio` are updated in place.
     """
 
-    def __init__(self, driver: PowerCube, joints: Sequence[int], *, horizon: float,
-                 max_dt: float) -> None:
+    def __init__(self, driver: PowerCube, joints: Sequence[int], *, horizon: float = 0.01,
+                 max_dt: float = 0.05) -> None:
         if not joints:
             raise CommandError("the cyclic command needs at least one joint")
         for j in joints:
@@ -75,6 +75,7 @@ class CyclicStep:
         for i, j in enumerate(self.joints):
             self._index[j] = i
         self._got = [False] * n
+        self._what = tuple(f"step command to module {j}" for j in self.joints)
         lims = [driver.limits_of(j) for j in self.joints]
         self._lo = np.array([lim.min_pos for lim in lims])
         self._hi = np.array([lim.max_pos for lim in lims])
@@ -129,7 +130,7 @@ class CyclicStep:
                 f"got shape {shape}"))
         if not (math.isfinite(dt) and dt > 0):
             self._refuse(CommandError(f"cycle time dt={dt!r} s must be a positive number"))
-        if not np.isfinite(q).all():
+        if not math.isfinite(float(q.sum())):  # a NaN or an inf makes the sum one
             self._refuse(CommandError(f"cyclic command contains NaN/inf: {q.tolist()}"))
         if (q < self._lo).any() or (q > self._hi).any():
             bad = [j for j, v, lo, hi in zip(self.joints, q, self._lo, self._hi, strict=True)
@@ -154,12 +155,13 @@ class CyclicStep:
             pack = self._pack
             for i, msg in enumerate(self._msgs):
                 pack(msg.data, 2, self._cmd[i], t_ms)
-                tr.send(msg, f"step command to module {self.joints[i]}")
+                tr.send(msg, self._what[i])
             drv.stats.requests += self.n
             self._collect(t_ms)
-            for i in range(self.n):
-                if self.short_state[i] & p.ShortState.NOT_OK:
-                    drv.check_not_ok(self.joints[i])
+            if (self.short_state & _NOT_OK).any():
+                for i in range(self.n):
+                    if self.short_state[i] & _NOT_OK:
+                        drv.check_not_ok(self.joints[i])
             tr.send(self._start, "start-motion broadcast")
         self.cycles += 1
 
@@ -193,11 +195,12 @@ class CyclicStep:
         for i in range(self.n):
             got[i] = False
         pending = self.n
-        deadline = time.monotonic() + drv.options.timeout
+        now = tr.now
+        deadline = now() + drv.options.timeout
         recv = tr.recv
         index = self._index
         while pending:
-            remaining = deadline - time.monotonic()
+            remaining = deadline - now()
             if remaining <= 0:
                 missing = [Pending(self.joints[i], self._msgs[i], bytes(self._msgs[i].data))
                            for i in range(self.n) if not got[i]]

@@ -4,7 +4,9 @@ This replaces the vendor C library of thesis Appendix 1 (``m5apiw32``): each met
 named after the ``PCube_*`` call it stands for, in snake_case, with SI units (rad, rad/s,
 m, s; the wire's milliseconds appear only in :mod:`.protocol`). Requests and replies go
 through :class:`~.transport.Transport` (matching, resynchronisation, the one retry, the halt
-latch); the loop's cyclic command is :class:`~.cyclic.CyclicStep`.
+latch); parameters, reads, the probe and the host-side limits are
+:class:`~.registers.ModuleRegisters`'; this module adds the commands that make the modules
+move. The loop's cyclic command, :class:`~.cyclic.CyclicStep`, is built on a driver.
 
 Any failure halts every module (broadcast HALT) and latches the driver: motion is refused
 until :meth:`PowerCube.recover` has reset the modules. The modules' own limits are read and
@@ -16,84 +18,28 @@ broadcast starts it and no wait reports it done before it ran.
 from __future__ import annotations
 
 import logging
-import math
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, replace
-from typing import Any, NoReturn
+from typing import Any
 
 import can
 
 from . import budget
+from . import limits as lm
 from . import protocol as p
-from .cyclic import CyclicStep
-from .errors import (
-    ArmHalted,
-    CommandError,
-    GripperLimitError,
-    LimitError,
-    ModuleFault,
-    NeedsPowerCycle,
-    UnexpectedReply,
-    WaitTimeout,
-)
+from .errors import ArmHalted, CommandError, ModuleFault, NeedsPowerCycle, WaitTimeout
 from .initstring import BusConfig, bus_config, open_bus
+from .limits import GRIPPER_MAX_M, GRIPPER_MIN_M, Limits
+from .moduleinfo import ModuleInfo
 from .options import DriverOptions, DriverStats, WallClock
-from .transport import Transport
+from .registers import ModuleRegisters
 
-__all__ = ["GRIPPER_MAX_M", "GRIPPER_MIN_M", "CyclicStep", "DriverOptions", "DriverStats",
-           "Limits", "ModuleInfo", "PowerCube", "WallClock"]
+__all__ = ["GRIPPER_MAX_M", "GRIPPER_MIN_M", "DriverOptions", "DriverStats", "Limits",
+           "ModuleInfo", "PowerCube", "WallClock"]
 
 log = logging.getLogger(__name__)
 
-#: Gripper total opening range, m (thesis Appendix 1: max 60.0 mm, real minimum 1.0 mm).
-GRIPPER_MIN_M = 0.001
-GRIPPER_MAX_M = 0.060
 
-
-@dataclass(frozen=True)
-class Limits:
-    """Position (rad or m), velocity and acceleration limits of one module."""
-
-    min_pos: float
-    max_pos: float
-    max_vel: float
-    max_acc: float
-
-    def intersect(self, other: Limits) -> Limits:
-        """The tighter of both (positive velocity/acceleration bounds only)."""
-        def tighter(a: float, b: float) -> float:
-            return min(a, b) if a > 0 and b > 0 else max(a, b)
-        return Limits(max(self.min_pos, other.min_pos), min(self.max_pos, other.max_pos),
-                      tighter(self.max_vel, other.max_vel), tighter(self.max_acc, other.max_acc))
-
-
-@dataclass(frozen=True)
-class ModuleInfo:
-    """What :meth:`PowerCube.probe` read from one module (protocol reference §10 step 2)."""
-
-    module_id: int
-    version: int
-    serial: int
-    def_config: int
-    act_config: int
-    setup: int | None
-    state: int
-    module_limits: Limits
-    default_limits: Limits
-
-    @property
-    def is_linear(self) -> bool:
-        """Module type from DEF_CONFIG's LINEAR bit (ref §3.2)."""
-        return bool(self.def_config & p.Config.LINEAR)
-
-    @property
-    def sync_motion(self) -> bool:
-        return bool(self.act_config & p.Config.SYNC_MOTION)
-
-
-
-
-class PowerCube:
+class PowerCube(ModuleRegisters):
     """The PowerCube modules ``module_ids`` on ``bus`` (thesis Appendix 1's ``devID``).
 
     ``PowerCube(bus, ids)`` probes each module (firmware version, serial, config, state and
@@ -101,7 +47,9 @@ class PowerCube:
     to host-side :class:`Limits`, intersected with the limits read from the module;
     ``gripper_ids`` names linear modules whose opening must stay in 1.0 mm … 60.0 mm
     (default: those whose DEF_CONFIG says LINEAR). ``bitrate`` (bit/s) enables the bus-budget
-    warning.
+    warning. ``clock`` (``now()``/``sleep(s)``, default :class:`WallClock`) paces motion
+    waits, recovery waits and timestamps; reply deadlines are the transport's, on the wire's
+    clock (:attr:`.transport.Transport.now`).
     """
 
     def __init__(
@@ -117,36 +65,18 @@ class PowerCube:
         owns_bus: bool = False,
         clock: Any = None,
     ) -> None:
-        ids = [int(m) for m in module_ids]
-        if not ids:
-            raise CommandError("no module ids given: pass e.g. [1, 2, 3, 4, 5, 6]")
-        for m in ids:
-            try:
-                p.check_module_id(m)
-            except ValueError as exc:
-                raise CommandError(f"{exc}: fix the module id list") from None
-        if len(set(ids)) != len(ids):
-            raise CommandError(f"module ids {ids} contain duplicates")
-        self.bus = bus
+        super().__init__(bus, module_ids, options=options, host_limits=host_limits,
+                         gripper_ids=gripper_ids, owns_bus=owns_bus)
         #: ``now()``/``sleep(s)`` of motion waits and timestamps (see :class:`WallClock`)
         self.clock = clock if clock is not None else WallClock()
-        self.module_ids: tuple[int, ...] = tuple(ids)
-        self.options = options or DriverOptions()
         self.bitrate = bitrate
-        self.stats = DriverStats()
-        self.info: dict[int, ModuleInfo] = {}
-        self.limits: dict[int, Limits] = {}
-        self._host_limits = dict(host_limits or {})
-        self._gripper_ids = set(gripper_ids) if gripper_ids is not None else None
-        self._module_set = frozenset(ids)
-        self.transport = Transport(bus, ids, self.options, self.stats, owns_bus=owns_bus)
         #: modules holding a motion command queued under SYNC_MOTION that no start broadcast
         #: has started yet (see :meth:`start_motion_all`, :meth:`wait_motion_end`)
         self._queued: set[int] = set()
         #: motion commands sent to each module outside the cyclic command (moves, homing): a
         #: cyclic command re-reads its joints' positions when their count changed, since its
         #: previous target is then stale
-        self.motion_counts: dict[int, int] = dict.fromkeys(ids, 0)
+        self.motion_counts: dict[int, int] = dict.fromkeys(self.module_ids, 0)
         if probe:
             self.probe()
 
@@ -191,12 +121,11 @@ class PowerCube:
         """Why the driver halted the arm, or None while motion is allowed."""
         return self.transport.halted
 
-    def is_gripper(self, module: int) -> bool:
-        """True for a linear gripper module (thesis Appendix 1: positions in metres)."""
-        if self._gripper_ids is not None:
-            return module in self._gripper_ids
-        info = self.info.get(module)
-        return bool(info and info.is_linear)
+    def check_motion_allowed(self) -> None:
+        halted = self.transport.halted
+        if halted is not None:
+            raise ArmHalted(f"the arm is halted ({halted}); call recover() to reset "
+                            "the modules before moving")
 
     def rate_warning(self, rate_hz: float, n_joints: int | None = None) -> str | None:
         """Warn (log and return the text) when a cyclic command at ``rate_hz`` would use more
@@ -210,199 +139,6 @@ class PowerCube:
         if text:
             log.warning("%s", text)
         return text
-
-    # -- low-level exchange ----------------------------------------------------------------
-
-    def check_module(self, module: int) -> int:
-        if module not in self._module_set:
-            raise CommandError(
-                f"module {module!r} is not one of this driver's modules {list(self.module_ids)}")
-        return module
-
-    def _request(self, module: int, frame: p.Frame) -> bytes:
-        return self.transport.exchange([(self.check_module(module), frame)])[0]
-
-    def _bad_reply(self, module: int, frame: p.Frame, exc: Exception) -> NoReturn:
-        what = p.describe_request(frame[1])
-        self.transport.fail(UnexpectedReply(f"module {module}: wrong reply to {what}: {exc}",
-                                            module, what))
-
-    # -- parameters ------------------------------------------------------------------------
-
-    def get_param(self, module: int, param: int) -> Any:
-        """Read a parameter (``0A pp``, reference §3). Floats come back as Python floats."""
-        frame = p.encode_get_param(self.check_module(module), param)
-        reply = self._request(module, frame)
-        try:
-            return p.decode_get_reply(param, reply)
-        except p.ReplyFormatError as exc:
-            self._bad_reply(module, frame, exc)
-
-    def get_params(self, module_params: Sequence[tuple[int, int]]) -> list[Any]:
-        """Read one parameter from each of several modules in one exchange."""
-        frames = [(self.check_module(m), p.encode_get_param(m, par)) for m, par in module_params]
-        replies = self.transport.exchange(frames)
-        out = []
-        for (m, par), (_, frame), reply in zip(module_params, frames, replies, strict=True):
-            try:
-                out.append(p.decode_get_reply(par, reply))
-            except p.ReplyFormatError as exc:
-                self._bad_reply(m, frame, exc)
-        return out
-
-    def set_param(self, module: int, param: int, value: float | int) -> None:
-        """Write one of the parameters the driver may write (reference §3, §9.5) and check
-        its ``08 pp 64`` acknowledgement."""
-        try:
-            frame = p.encode_set_param(self.check_module(module), param, value)
-        except ValueError as exc:
-            raise CommandError(f"module {module}: {exc}") from None
-        reply = self._request(module, frame)
-        try:
-            p.decode_set_ack(param, reply, strict=self.options.strict_acks)
-        except p.ReplyFormatError as exc:
-            self._bad_reply(module, frame, exc)
-        self._note_ack(module, frame, reply)
-
-    def _note_ack(self, module: int, frame: p.Frame, reply: bytes) -> None:
-        """Log a SET/simple-motion ACK whose echo matched but which lacks the ``0x64`` byte
-        (accepted unless ``strict_acks``, as libm5api does; reference §6.2 C*)."""
-        if len(reply) >= 3 and reply[2] == p.ACK_OK:
-            return
-        self.stats.lenient_acks += 1
-        log.warning("module %d acknowledged %s with %s, not ...64: accepted as libm5api does "
-                    "(set DriverOptions.strict_acks to refuse it)", module,
-                    p.describe_request(frame[1]), reply.hex(" "))
-
-    def _get_float(self, module: int, param: int) -> float:
-        value = float(self.get_param(module, param))
-        if not math.isfinite(value):
-            self.transport.fail(UnexpectedReply(f"module {module} returned {value} for "
-                                       f"{p.describe_request(bytes((p.Cmd.GET_PARAM, param)))}",
-                                       module))
-        return value
-
-    # -- probing and limits ----------------------------------------------------------------
-
-    def probe(self) -> dict[int, ModuleInfo]:
-        """Read version, serial, config words, state and limits of every module and log them
-        (reference §10 step 2 and 5; the limits are read, never written)."""
-        for m in self.module_ids:
-            version = int(self.get_param(m, p.Param.DEF_VERSION))
-            serial, def_config, act_config, state = (
-                int(self.get_param(m, par)) for par in (
-                    p.Param.DEF_SERIALNO, p.Param.DEF_CONFIG, p.Param.ACT_CONFIG,
-                    p.Param.ACT_STATE))
-            setup = int(self.get_param(m, p.Param.DEF_SETUP)) if p.supports_setup_word(
-                version) else None
-            mod_limits = Limits(*(self._get_float(m, par) for par in (
-                p.Param.ACT_FMINPOS, p.Param.ACT_FMAXPOS, p.Param.ACT_FMAXVEL,
-                p.Param.ACT_FMAXACC)))
-            def_limits = Limits(*(self._get_float(m, par) for par in (
-                p.Param.DEF_MINPOS, p.Param.DEF_MAXPOS, p.Param.DEF_MAXVEL,
-                p.Param.DEF_MAXACC)))
-            info = ModuleInfo(m, version, serial, def_config, act_config, setup, state,
-                              mod_limits, def_limits)
-            self.info[m] = info
-            log.info("module %d: firmware 0x%04X serial %d %s config 0x%08X (SYNC_MOTION %s, "
-                     "WATCHDOG %s) state %s limits pos [%g, %g] vel %g acc %g (defaults pos "
-                     "[%g, %g] vel %g acc %g)", m, version, serial,
-                     "linear" if info.is_linear else "rotary", act_config,
-                     info.sync_motion, bool(act_config & p.Config.WATCHDOG_ENABLE),
-                     p.state_names(state), mod_limits.min_pos, mod_limits.max_pos,
-                     mod_limits.max_vel, mod_limits.max_acc, def_limits.min_pos,
-                     def_limits.max_pos, def_limits.max_vel, def_limits.max_acc)
-            if act_config & p.Config.DISABLE_ACK:
-                self.transport.fail(ModuleFault(
-                    f"module {m} has DISABLE_ACK set in its config word: it will not answer "
-                    "requests (reference §5.3); clear it with the vendor tool", m, state))
-            self._update_limits(m)
-        return dict(self.info)
-
-    def _update_limits(self, module: int) -> None:
-        info = self.info[module]
-        lim = info.module_limits
-        if module in self._host_limits:
-            lim = lim.intersect(self._host_limits[module])
-        if self.is_gripper(module):
-            lim = lim.intersect(Limits(GRIPPER_MIN_M, GRIPPER_MAX_M, 0.0, 0.0))
-        if lim.min_pos > lim.max_pos:
-            raise CommandError(
-                f"module {module}: host limits [{lim.min_pos}, {lim.max_pos}] are empty after "
-                "intersecting with the module's own limits; fix the configured limits")
-        self.limits[module] = lim
-        log.info("module %d: host-side limits pos [%g, %g] vel %g acc %g", module,
-                 lim.min_pos, lim.max_pos, lim.max_vel, lim.max_acc)
-
-    def set_host_limits(self, module: int, limits: Limits) -> None:
-        """Replace the host-side limits of ``module`` (intersected with the module's)."""
-        self._host_limits[self.check_module(module)] = limits
-        if module in self.info:
-            self._update_limits(module)
-
-    def read_limits(self, module: int) -> Limits:
-        """``PCube_getMinPos/MaxPos/MaxVel/MaxAcc``: the module's active limits (0x45, 0x46,
-        0x48, 0x4A), read fresh."""
-        return Limits(*(self._get_float(module, par) for par in (
-            p.Param.ACT_FMINPOS, p.Param.ACT_FMAXPOS, p.Param.ACT_FMAXVEL, p.Param.ACT_FMAXACC)))
-
-    # -- reads -----------------------------------------------------------------------------
-
-    def state(self, module: int) -> p.State:
-        """``PCube_getModuleState``: the 32-bit state word (0x27, reference §5.1)."""
-        return p.State(int(self.get_param(module, p.Param.ACT_STATE)))
-
-    def states(self, modules: Sequence[int] | None = None) -> list[p.State]:
-        """State words of several modules, one exchange."""
-        ms = list(modules) if modules is not None else list(self.module_ids)
-        return [p.State(int(v)) for v in self.get_params([(m, p.Param.ACT_STATE) for m in ms])]
-
-    def position(self, module: int) -> float:
-        """``PCube_getPos``: actual position, rad or m (0x3C)."""
-        return self._get_float(module, p.Param.ACT_FPOS)
-
-    def velocity(self, module: int) -> float:
-        """``PCube_getVel``: actual velocity, rad/s or m/s (0x41)."""
-        return self._get_float(module, p.Param.ACT_FVEL)
-
-    def pos_state_dio(self, module: int) -> tuple[float, p.ShortState, int]:
-        """``PCube_getPosStateDio`` (0x62): position, short state and DIO in one reply;
-        firmware-gated as in libm5api (reference §3.2)."""
-        info = self.info.get(module)
-        if info is not None and not p.supports_pos_state_dio(info.version):
-            raise CommandError(f"module {module} firmware 0x{info.version:04X} has no 0x62 read")
-        return self.get_param(module, p.Param.ACT_FPOSSTATEDIO)  # type: ignore[no-any-return]
-
-    def config(self, module: int) -> p.Config:
-        """``PCube_getConfig``: the active config word (0x39, reference §5.3)."""
-        return p.Config(int(self.get_param(module, p.Param.ACT_CONFIG)))
-
-    # -- configuration ---------------------------------------------------------------------
-
-    def set_config(self, module: int, word: int) -> None:
-        """``PCube_setConfig``: write the active config word (0x39). Changing a bit whose
-        meaning is unknown (M3_COMPATIBLE, SYNC_TRANSMIT, reference §4.3) or DISABLE_ACK is
-        refused: read the word and change only the bits you mean (see set_sync_motion)."""
-        current = int(self.config(module))
-        changed = (current ^ int(word)) & (p.UNKNOWN_CONFIG_BITS | p.Config.DISABLE_ACK)
-        if changed:
-            raise CommandError(
-                f"module {module}: refusing to change config bits {p.Config(changed)!r} "
-                "(meaning unknown or disabling replies, reference §4.3/§5.3)")
-        self.set_param(module, p.Param.ACT_CONFIG, int(word))
-        if module in self.info:
-            self.info[module] = replace(self.info[module], act_config=int(word))
-
-    def set_sync_motion(self, module: int, enable: bool = True) -> None:
-        """Set/clear SYNC_MOTION by read-modify-write of 0x39 (reference §4.3): motion
-        commands then wait for :meth:`start_motion_all`."""
-        current = int(self.config(module))
-        word = current | p.Config.SYNC_MOTION if enable else current & ~p.Config.SYNC_MOTION
-        if word != current:
-            self.set_param(module, p.Param.ACT_CONFIG, int(word))
-        if module in self.info:
-            self.info[module] = replace(self.info[module], act_config=int(word))
-        log.info("module %d: SYNC_MOTION %s", module, "on" if enable else "off")
 
     # -- commands --------------------------------------------------------------------------
 
@@ -529,48 +265,14 @@ class PowerCube:
                                       f"RESET: {p.fault_hint(word)}", m, word)
             log.info("PowerCube recovered (was: %s)", self.transport.unlatch())
 
-    # -- limits and validation -------------------------------------------------------------
-
-    def check_motion_allowed(self) -> None:
-        halted = self.transport.halted
-        if halted is not None:
-            raise ArmHalted(f"the arm is halted ({halted}); call recover() to reset "
-                            "the modules before moving")
-
-    def limits_of(self, module: int) -> Limits:
-        lim = self.limits.get(module)
-        if lim is None:
-            raise CommandError(f"module {module} has no known limits: probe() it first")
-        return lim
-
-    def check_position(self, module: int, pos: float) -> float:
-        """Validate a target position against the host-side limits (refused, not clamped);
-        gripper openings outside 1.0 … 60.0 mm raise :class:`GripperLimitError`."""
-        value = float(pos)
-        if not math.isfinite(value):
-            raise CommandError(f"module {module}: target position {pos!r} is not finite")
-        lim = self.limits_of(module)
-        if self.is_gripper(module):
-            if value < GRIPPER_MIN_M or value > GRIPPER_MAX_M or not (
-                    lim.min_pos <= value <= lim.max_pos):
-                raise GripperLimitError(
-                    f"gripper (module {module}) opening {value * 1e3:.2f} mm refused before "
-                    f"sending: allowed {max(lim.min_pos, GRIPPER_MIN_M) * 1e3:.1f} … "
-                    f"{min(lim.max_pos, GRIPPER_MAX_M) * 1e3:.1f} mm (below 1.0 mm the "
-                    "gripper errors and may need a power cycle, thesis Appendix 1)")
-        elif not lim.min_pos <= value <= lim.max_pos:
-            raise LimitError(f"module {module}: target {value:.4f} outside the limits "
-                             f"[{lim.min_pos:.4f}, {lim.max_pos:.4f}]; nothing was sent")
-        return value
+    # -- clamped motion arguments ----------------------------------------------------------
 
     def _clamp(self, module: int, value: float, bound: float, what: str) -> float:
-        v = float(value)
-        if not math.isfinite(v):
-            raise CommandError(f"module {module}: {what} {value!r} is not finite")
-        if bound > 0 and abs(v) > bound:
-            log.warning("module %d: %s %g clamped to the limit %g", module, what, v, bound)
+        v, clamped = lm.clamp(module, value, bound, what)
+        if clamped:
+            log.warning("module %d: %s %g clamped to the limit %g", module, what, float(value),
+                        bound)
             self.stats.clamped += 1
-            v = math.copysign(bound, v)
         return v
 
     def _ramp_args(self, module: int, vel: float, acc: float) -> tuple[float, float]:
@@ -600,24 +302,6 @@ class PowerCube:
         if ack is not None and ack.short_state & p.ShortState.NOT_OK:
             self.check_not_ok(module)
         return ack
-
-    def check_not_ok(self, module: int) -> None:
-        """Short state NOT_OK is ERROR (libm5api) or "ERROR, not homed or halted"
-        (manual text, reference §5.2 D): read the full word before concluding."""
-        word = self.state(module)
-        self.raise_if_fault(module, word)
-        log.info("module %d: short state NOT_OK with state %s (not a fault)", module,
-                 p.state_names(word))
-
-    def raise_if_fault(self, module: int, word: int) -> None:
-        if p.needs_power_cycle(word):
-            self.transport.fail(NeedsPowerCycle(
-                f"module {module} reports {p.state_names(word)}: {p.fault_hint(word)}; "
-                "RESET cannot clear it: switch the arm off and on", module, word))
-        if p.is_fault(word):
-            self.transport.fail(ModuleFault(
-                f"module {module} reports {p.state_names(word)}: {p.fault_hint(word)}; "
-                "call recover() to reset", module, word))
 
     def set_ramp_vel(self, module: int, vel: float) -> None:
         """``PCube_setRampVel``: ramp velocity for ramp moves (0x4F), clamped to max vel."""
@@ -673,13 +357,9 @@ class PowerCube:
             p.step_time_ms(t)
         except ValueError as exc:
             raise CommandError(f"module {module}: {exc}") from None
-        lim = self.limits_of(module)
-        info = self.info.get(module)
-        if lim.max_vel > 0 and info is not None:
-            here = self.position(module)
-            if abs(target - here) > lim.max_vel * t * 1.0001:
-                raise LimitError(f"module {module}: step of {target - here:+.4f} in {t} s "
-                                 f"exceeds the velocity limit {lim.max_vel}")
+        max_vel = self.limits_of(module).max_vel
+        if max_vel > 0 and module in self.info:
+            lm.check_step(module, target, self.position(module), t, max_vel)
         return p.encode_move_step(module, target, t, extended)
 
     def move_step(self, module: int, pos: float, t: float) -> None:
@@ -753,11 +433,3 @@ class PowerCube:
         self.home(module)
         self.wait_home_end(module, timeout)
         return True
-
-    # -- the control loop's cyclic command -------------------------------------------------
-
-    def cyclic(self, joints: Sequence[int], *, horizon: float = 0.01, max_dt: float = 0.05
-               ) -> CyclicStep:
-        """Build the control loop's cyclic command for ``joints`` (reference §6.5)."""
-        return CyclicStep(self, joints, horizon=horizon, max_dt=max_dt)
-

@@ -86,3 +86,8 @@ class WaitTimeout(PowerCubeError):  # noqa: N818
 
 class ArmHalted(PowerCubeError):  # noqa: N818
     """The driver halted the arm after a fault and refuses motion until ``recover()``."""
+
+
+class HaltedByBus(PowerCubeError):  # noqa: N818  (a stop, not a fault of the driver)
+    """Another node on the bus (the independent bus monitor, an emergency-stop node)
+    broadcast HALT; the driver latched and refuses motion until ``recover()``."""

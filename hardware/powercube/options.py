@@ -17,8 +17,9 @@ from .errors import CommandError
 class WallClock:
     """The default clock of the driver's waits and timestamps: ``time.monotonic`` and
     ``time.sleep``. A simulation passes its own (``now()``, ``sleep(s)``) so that motion
-    waits, recovery waits and timestamps follow simulated time; reply timeouts stay in real
-    time, since they concern the wire."""
+    waits, recovery waits and timestamps follow simulated time. Reply timeouts and retry
+    windows concern the wire: they run on the transport's clock (``Transport.now``, the
+    bus's ``wire_time`` where it has one), not on this one."""
 
     def now(self) -> float:
         return time.monotonic()

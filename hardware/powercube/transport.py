@@ -8,9 +8,15 @@ request) means a reply came late and the pairing is no longer trustworthy, which
 error. Any failure halts every module (broadcast HALT) and latches the transport: the
 driver refuses motion until its ``recover()`` has reset the modules.
 
+Every deadline, timeout and retry window here (and in the cyclic command) is measured on
+the wire's clock, :attr:`Transport.now`: ``bus.wire_time`` when the bus has one (a lockstep
+simulated bus, whose ``recv(timeout)`` advances its own clock), else ``time.monotonic``.
+Motion waits are not the wire's: they follow the driver's ``clock``.
+
 The public API used by the driver, the cyclic command and the gripper: :meth:`exchange`,
 :meth:`send`, :meth:`recv`, :meth:`drain`, :meth:`frame_problem`, :meth:`resync_and_retry`,
-:meth:`fail`, :meth:`latch`, :meth:`unlatch`, :attr:`halted`, :attr:`epoch`, :attr:`lock`.
+:meth:`fail`, :meth:`latch`, :meth:`unlatch`, :attr:`halted`, :attr:`epoch`, :attr:`lock`,
+:attr:`now`.
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ from . import protocol as p
 from .errors import (
     BusError,
     CommandError,
+    HaltedByBus,
     LateReply,
     PowerCubeError,
     ReplyTimeout,
@@ -52,14 +59,25 @@ class Pending:
     reply: bytes | None = None
 
 
+def wire_clock(bus: object) -> Callable[[], float]:
+    """The clock the bus's ``recv`` timeouts run on: its ``wire_time`` if it has a callable
+    one, else ``time.monotonic``."""
+    clock = getattr(bus, "wire_time", None)
+    return clock if callable(clock) else time.monotonic
+
+
 class Transport:
     """Requests and replies of the modules ``module_ids`` on ``bus`` (see the module
     docstring). ``on_halt`` callables run after every HALT broadcast (e.g. to stop serving a
-    watchdog)."""
+    watchdog). ``now`` is the clock of every deadline (default :func:`wire_clock` of
+    ``bus``), kept as :attr:`now`."""
 
     def __init__(self, bus: can.BusABC, module_ids: Sequence[int], options: DriverOptions,
-                 stats: DriverStats, *, owns_bus: bool = False) -> None:
+                 stats: DriverStats, *, owns_bus: bool = False,
+                 now: Callable[[], float] | None = None) -> None:
         self.bus = bus
+        #: seconds on the wire's clock: every reply deadline and retry window is measured on it
+        self.now: Callable[[], float] = now if now is not None else wire_clock(bus)
         self.options = options
         self.stats = stats
         self.lock = threading.RLock()
@@ -78,6 +96,8 @@ class Transport:
             bus.set_filters([
                 {"can_id": p.ID_ACK, "can_mask": p.ID_BASE_MASK, "extended": False},
                 {"can_id": p.ID_STATE, "can_mask": p.ID_BASE_MASK, "extended": False},
+                # broadcasts of other nodes: a HALT from the bus monitor stops the arm
+                {"can_id": p.ID_ALL, "can_mask": 0x7FF, "extended": False},
             ])
 
     def close(self) -> None:
@@ -142,14 +162,14 @@ class Transport:
     def _note_retry(self, module: int, what: str) -> None:
         """A second timeout on the same module within ``options.retry_window`` is a fault:
         its replies are persistently late or lost."""
-        now = time.monotonic()
+        t = self.now()
         last = self._last_retry.get(module)
-        if last is not None and now - last < self.options.retry_window:
+        if last is not None and t - last < self.options.retry_window:
             self.fail(LateReply(
                 f"module {module} needed a second retry of {what} within "
                 f"{self.options.retry_window:g} s: its replies are persistently late or lost; "
                 "check the bus load and the module, then call recover()", module, what))
-        self._last_retry[module] = now
+        self._last_retry[module] = t
         self.stats.retries += 1
 
     def frame_problem(self, msg: can.Message, waiting_for: str) -> None:
@@ -164,6 +184,15 @@ class Transport:
             log.warning("%s", text)
             return
         if msg.is_extended_id or msg.is_remote_frame:
+            return
+        if arb == p.ID_ALL:
+            data = msg.data
+            if len(data) >= 1 and data[0] == p.Cmd.HALT:
+                # this driver never receives its own frames: another node halted the arm
+                self.fail(HaltedByBus(
+                    f"another node on the bus broadcast HALT while {waiting_for} (the bus "
+                    "monitor, or an emergency stop): every module stopped; find out why, then "
+                    "call recover()"))
             return
         if arb in self._state_ids:
             self.stats.state_frames += 1
@@ -224,9 +253,10 @@ class Transport:
             for item in order:
                 self.send(item.msg, f"{p.describe_request(item.request)} to module {item.module}")
                 self.stats.requests += 1
-            deadline = time.monotonic() + self.options.timeout
+            now = self.now
+            deadline = now() + self.options.timeout
             while pending:
-                remaining = deadline - time.monotonic()
+                remaining = deadline - now()
                 if remaining <= 0:
                     self.resync_and_retry(list(pending.values()))
                     break
@@ -278,9 +308,10 @@ class Transport:
             self.send(can.Message(arbitration_id=arb, data=data, is_extended_id=False),
                        f"marker GET 0x{par:02X} to module {item.module}")
             by_module[item.module] = (item, data, ["marker"])
-        deadline = time.monotonic() + timeout
+        now = self.now
+        deadline = now() + timeout
         while any(stage[0] != "done" for _, _, stage in by_module.values()):
-            remaining = deadline - time.monotonic()
+            remaining = deadline - now()
             if remaining <= 0:
                 item, _, stage = next(v for v in by_module.values() if v[2][0] != "done")
                 what = p.describe_request(item.request)
@@ -316,7 +347,7 @@ class Transport:
                     else:
                         stage[0] = "retry"
                         self.send(item.msg, f"{p.describe_request(item.request)} (retry)")
-                        deadline = max(deadline, time.monotonic() + timeout)
+                        deadline = max(deadline, now() + timeout)
                     continue
             waiting = ", ".join(f"module {i.module}" for i, _, st in by_module.values()
                                 if st[0] != "done")

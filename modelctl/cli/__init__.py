@@ -3,6 +3,11 @@
 Each sub-command lives in its own module of this package and exposes
 ``register(subparsers)``; the module names are listed in :data:`COMMANDS`. Bad input of any
 kind ends in one line on stderr naming the problem and the fix, and exit code 2.
+
+Building the parser is cheap: a sub-command module imports only the standard library and
+light project modules at its top, and what its command needs (Pinocchio, the safety layer,
+the loop, SciPy, ...) inside the function that runs it, so ``modelctl --help`` and
+``modelctl fk`` do not pay for the others (tests/modelctl/cli/test_startup.py).
 """
 
 from __future__ import annotations
@@ -13,7 +18,6 @@ import sys
 from collections.abc import Sequence
 
 from modelctl.errors import ModelctlError
-from modelctl.seams import DeviceError
 
 #: Modules of this package that each add one or more sub-commands.
 COMMANDS: tuple[str, ...] = ("validate", "kin", "guard", "verify_spheres", "spheres",
@@ -41,6 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from modelctl.seams import DeviceError  # numpy: only once a command runs
+
     try:
         return int(args.run(args))
     except (ModelctlError, DeviceError) as exc:

@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
-
-from modelctl.config import RobotConfig, load_config
-from modelctl.model import RobotModel
-from modelctl.resources import shipped_urdf
-from modelctl.urdf import read_urdf
+if TYPE_CHECKING:
+    from modelctl.config import RobotConfig
+    from modelctl.model import RobotModel
 
 
 def positive_int(text: str) -> int:
@@ -30,7 +29,7 @@ def finite_float(text: str) -> float:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not np.isfinite(value):
+    if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"'{text}' is not a finite number")
     return value
 
@@ -51,6 +50,11 @@ def add_urdf_argument(parser: argparse.ArgumentParser, default_name: str, flag: 
 def load_arm(args: argparse.Namespace, default_name: str, required: bool = False,
              flag: str = "urdf") -> tuple[RobotModel, RobotConfig]:
     """The model of ``--urdf`` (or the shipped one) and its configuration ([model] lock)."""
+    from modelctl.config import load_config
+    from modelctl.model import RobotModel
+    from modelctl.resources import shipped_urdf
+    from modelctl.urdf import read_urdf
+
     path = getattr(args, flag)
     urdf = path if path is not None else shipped_urdf(default_name)
     read_urdf(urdf)                  # a missing or broken URDF is named before its .toml

@@ -13,15 +13,17 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import math
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from modelctl.cli._common import add_urdf_argument, finite_float
 from modelctl.errors import ModelctlError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 Ask = Callable[[str], bool]
 
@@ -57,6 +59,8 @@ def describe_motion(delta: np.ndarray, rot0: np.ndarray | None = None,
                     rot1: np.ndarray | None = None) -> str:
     """'the cutter tip should move down by 1.2 cm' for a displacement (m, base frame); below
     2 mm (a roll about the tool axis) the rotation of the tool frame is described instead."""
+    import numpy as np
+
     if float(np.abs(delta).max()) < 0.002 and rot0 is not None and rot1 is not None:
         rel = rot0.T @ rot1  # rotation in the tool frame
         w = np.array([rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1]])
@@ -79,6 +83,8 @@ def check_directions(arm: Any, model: Any, guard: Any, signs: Sequence[int], ask
     learned (``signs`` with the denied joints flipped). ``arm`` is a started Arm, ``guard`` a
     :class:`~modelctl.safety.guard.SafetyGuard`; ``sleep`` paces the streamed cycles (the
     arm's clock: ``time.sleep`` on hardware, ``SimClock.sleep`` in a simulation)."""
+    import numpy as np
+
     from modelctl.model import forward, frame_pose
 
     if not (0 < step <= 0.2) or not (0 < speed <= 0.5):
@@ -122,7 +128,7 @@ def check_directions(arm: Any, model: Any, guard: Any, signs: Sequence[int], ask
 def _stream(arm: Any, guard: Any, a: np.ndarray, b: np.ndarray, duration: float,
             dt: float, sleep: Callable[[float], None]) -> None:
     """Stream a straight line from ``a`` to ``b`` in ``duration``; every cycle guarded."""
-    n = max(1, int(np.ceil(duration / dt)))
+    n = max(1, math.ceil(duration / dt))
     prev = a
     for k in range(1, n + 1):
         q = a + (b - a) * (k / n)

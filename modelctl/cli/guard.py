@@ -11,11 +11,8 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
 from modelctl.cli._common import add_urdf_argument, finite_float, load_arm, print_json
 from modelctl.resources import ARM_URDF
-from modelctl.safety.guard import SafetyGuard
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -36,6 +33,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from modelctl.safety.guard import SafetyGuard
+
     # the guard needs the table and the sphere model of the .toml beside the URDF
     # (`modelctl spheres fit` writes one for a URDF that has none)
     model, cfg = load_arm(args, ARM_URDF, required=True)

@@ -9,15 +9,14 @@ from __future__ import annotations
 
 import argparse
 import sys
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from modelctl.cli._common import add_urdf_argument, finite_float, load_arm, print_json
-from modelctl.config import RobotConfig
-from modelctl.errors import ConfigError
-from modelctl.kinematics import schunk
-from modelctl.model import RobotModel, forward, frame_pose
 from modelctl.resources import ARM_URDF
+
+if TYPE_CHECKING:
+    from modelctl.config import RobotConfig
+    from modelctl.model import RobotModel
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -59,6 +58,8 @@ def _frames(model: RobotModel, cfg: RobotConfig, asked: list[str] | None) -> lis
 
 
 def run_fk(args: argparse.Namespace) -> int:
+    from modelctl.model import forward, frame_pose
+
     model, cfg = load_arm(args, ARM_URDF)
     q = model.check_q(args.q, "--q")
     ids = {name: model.frame_id(name) for name in _frames(model, cfg, args.frame)}
@@ -86,6 +87,12 @@ def run_fk(args: argparse.Namespace) -> int:
 
 
 def run_ik(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from modelctl.errors import ConfigError
+    from modelctl.kinematics import schunk
+    from modelctl.model import forward, frame_pose
+
     model, cfg = load_arm(args, ARM_URDF)
     if cfg.analytic is None or cfg.analytic.kind != "schunk-dh":
         raise ConfigError(f"{model.urdf.path}: ik needs [analytic] kind = \"schunk-dh\" in the "

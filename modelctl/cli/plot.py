@@ -16,8 +16,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from modelctl.experiment.plots import plot_any
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("plot", help="plot a study file or a run folder (PNG beside it)",
@@ -31,6 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from modelctl.experiment.plots import plot_any
+
     for out in plot_any(args.file, args.out):
         print(f"wrote {out}")
     return 0

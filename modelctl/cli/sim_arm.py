@@ -13,8 +13,6 @@ import math
 import time
 from typing import Any
 
-from hardware.powercube.errors import CommandError
-
 
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
@@ -37,6 +35,8 @@ def register(subparsers: Any) -> None:
 
 
 def _ids(text: str) -> tuple[int, ...]:
+    from hardware.powercube.errors import CommandError
+
     try:
         ids = tuple(int(part) for part in text.split(",") if part.strip())
     except ValueError:
@@ -48,6 +48,8 @@ def _ids(text: str) -> tuple[int, ...]:
 
 
 def _gripper(text: str) -> int | None:
+    from hardware.powercube.errors import CommandError
+
     if text.lower() == "none":
         return None
     try:
@@ -64,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
 
     from hardware.powercube.arm import THESIS_JOINT_LIMITS, ArmConfig
     from hardware.powercube.driver import DriverOptions, Limits
+    from hardware.powercube.errors import CommandError
     from hardware.powercube.initstring import bus_config
     from hardware.powercube.sim import SimulatedArm, start_simulated_arm, thesis_arm_specs
 

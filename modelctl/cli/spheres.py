@@ -30,31 +30,20 @@ Which link pairs are not checked by spheres (issue 12):
 from __future__ import annotations
 
 import argparse
+import math
 import time
 import tomllib
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from modelctl.cli._common import add_urdf_argument, load_arm, positive_int, print_json
-from modelctl.config import config_path_for
 from modelctl.errors import ModelctlError
-from modelctl.kinematics.chain import Chain
-from modelctl.model import RobotModel
 from modelctl.resources import ARM_URDF
-from modelctl.safety.acm import PairEvidence, PairSamples, classify, sample_collisions
-from modelctl.safety.enclosure import check_enclosure
-from modelctl.safety.fitting import SPACING, Fitter
-from modelctl.safety.refine import refine
-from modelctl.safety.rules import ExactPairs
-from modelctl.safety.settings import _self_collision
-from modelctl.safety.sphere_file import (
-    default_sections,
-    replace_self_collision,
-    self_collision_text,
-    write_atomically,
-)
-from modelctl.safety.spheres import SphereModel
+
+if TYPE_CHECKING:
+    from modelctl.model import RobotModel
+    from modelctl.safety.acm import PairSamples
+    from modelctl.safety.spheres import SphereModel
 
 #: default of ``--unresolvable``. Measured (docs/performance.md, "Sphere fitting"): at 0.5
 #: the UR5 has 3 exact pairs and 28 % false alarms, the Panda 1 and 41 %; at 0.2, 4 and
@@ -67,7 +56,7 @@ def _nonnegative(text: str) -> float:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not np.isfinite(value) or value < 0:
+    if not math.isfinite(value) or value < 0:
         raise argparse.ArgumentTypeError(f"{text} must be a finite number >= 0 (m)")
     return value
 
@@ -117,8 +106,11 @@ def _table_height(model: RobotModel, spheres: SphereModel) -> float:
     first = [k for k in range(spheres.size) if spheres.joints[k] == 1]
     if not first:
         return 0.0
-    ws = model.workspace()
+    import numpy as np
+
     from modelctl.model import forward
+
+    ws = model.workspace()
     lows = []
     for q in model.sample(np.random.default_rng(1), 64):
         forward(model, ws, q)
@@ -134,6 +126,11 @@ def _judge(model: RobotModel, spheres: SphereModel, exact: tuple[tuple[str, str]
            always: tuple[tuple[str, str], ...]) -> tuple[int, float]:
     """(missed collisions, false-alarm rate) of spheres and exact pairs together on the
     fitting samples, judged on every sampled pair but the ``always`` colliding ones."""
+    import numpy as np
+
+    from modelctl.kinematics.chain import Chain
+    from modelctl.safety.rules import ExactPairs
+
     margin, _ = spheres.batch_min(Chain.from_model(model), samples.q, pairs=False)
     rejected = margin < 0.0
     if exact:
@@ -148,6 +145,10 @@ def _existing(model: RobotModel, path: Path, samples: PairSamples,
               always: tuple[tuple[str, str], ...]) -> dict[str, object] | None:
     """The sphere model already beside the URDF, judged as :func:`_judge` judges the fitted
     one (None: no readable, certified ``[self_collision]`` with spheres there)."""
+    from modelctl.safety.enclosure import check_enclosure
+    from modelctl.safety.settings import _self_collision
+    from modelctl.safety.spheres import SphereModel
+
     if not path.exists():
         return None
     try:
@@ -167,6 +168,20 @@ def _existing(model: RobotModel, path: Path, samples: PairSamples,
 
 
 def run_fit(args: argparse.Namespace) -> int:
+    from modelctl.config import config_path_for
+    from modelctl.safety.acm import PairEvidence, classify, sample_collisions
+    from modelctl.safety.enclosure import check_enclosure
+    from modelctl.safety.fitting import SPACING, Fitter
+    from modelctl.safety.refine import refine
+    from modelctl.safety.settings import _self_collision
+    from modelctl.safety.sphere_file import (
+        default_sections,
+        replace_self_collision,
+        self_collision_text,
+        write_atomically,
+    )
+    from modelctl.safety.spheres import SphereModel
+
     t0 = time.perf_counter()
     model, _ = load_arm(args, ARM_URDF)
     path = config_path_for(model.urdf.path)

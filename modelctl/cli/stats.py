@@ -16,18 +16,28 @@ from pathlib import Path
 
 from modelctl.cli._common import print_json
 from modelctl.errors import InputError
-from modelctl.experiment import report
-from modelctl.experiment.describe import CONVENTIONS, check_level
-from modelctl.experiment.table import load_table, thesis_table
 
 
 def _level(text: str) -> float:
+    from modelctl.experiment.describe import check_level
+
     try:
         value = float(text.rstrip("%")) / (100.0 if text.endswith("%") else 1.0)
         return check_level(value)
     except (ValueError, InputError):
         raise argparse.ArgumentTypeError(f"'{text}' is not a confidence level in [0.5, 1) "
                                          "(e.g. 0.9 or 90%)") from None
+
+
+def _convention(text: str) -> str:
+    # a type, not choices=: the conventions live beside the statistics (scipy), which only
+    # a run of the command imports
+    from modelctl.experiment.describe import CONVENTIONS
+
+    if text not in CONVENTIONS:
+        raise argparse.ArgumentTypeError(f"invalid choice: {text!r} (choose from "
+                                         f"{', '.join(map(repr, CONVENTIONS))})")
+    return text
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -40,7 +50,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="use the shipped thesis Table 9.1 and check the thesis's tables")
     p.add_argument("--level", type=_level, default=0.9,
                    help="confidence level of the intervals (default 0.9)")
-    p.add_argument("--convention", choices=CONVENTIONS, default="two-sided",
+    p.add_argument("--convention", type=_convention, default="two-sided", metavar="NAME",
                    help="'two-sided' (default): t_{(1+L)/2, n-1}; 'thesis': t_{L, n-1} "
                    "rounded to two decimals, as the thesis's Tables 9.4-9.5")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -48,6 +58,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from modelctl.experiment import report
+    from modelctl.experiment.table import load_table, thesis_table
+
     if args.thesis and args.file is not None:
         raise InputError("give either FILE or --thesis, not both")
     use_thesis = args.file is None

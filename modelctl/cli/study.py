@@ -12,8 +12,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from modelctl.experiment.study import parse_score, set_score
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("study", help="record scores in a study file", description=__doc__)
@@ -30,6 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_score(args: argparse.Namespace) -> int:
+    from modelctl.experiment.study import parse_score, set_score
+
     score = parse_score(args.score)
     old = set_score(args.file, args.participant, args.strategy, score,
                     replace_score=args.replace)

@@ -22,12 +22,14 @@ import math
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from modelctl.cli._common import add_urdf_argument, finite_float, print_json
-from modelctl.loop.session import SessionOptions, build_session
-from modelctl.loop.teleop import TeleopLoop
 from modelctl.resources import ARM_URDF
+
+if TYPE_CHECKING:
+    from modelctl.loop.session import Session, SessionOptions
+    from modelctl.loop.teleop import TeleopLoop
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -120,7 +122,16 @@ def _network(args: argparse.Namespace) -> tuple[object, object]:
     return link, net
 
 
+def build_session(opts: SessionOptions) -> Session:
+    """The session of ``opts`` (the loop's parts are imported only when one is built)."""
+    from modelctl.loop.session import build_session as build
+
+    return build(opts)
+
+
 def _options(args: argparse.Namespace) -> SessionOptions:
+    from modelctl.loop.session import SessionOptions
+
     duration = args.duration
     if duration is None and args.master == "scripted":
         duration = 600.0
@@ -255,6 +266,20 @@ def _network_rows(s: dict[str, Any]) -> list[tuple[str, str]]:
             ("one-way delay", delay)]
 
 
+def _say_processes(session: Any) -> None:
+    """Where the parts of a real-time session run (one line; tools can watch the bus)."""
+    parts = []
+    ap = session.arm_process
+    if ap is not None:
+        parts.append(f"simulated arm in process {ap.pid} on loopcan channel {ap.channel!r}")
+    mon = session.loop.p.monitor
+    pid = getattr(mon, "pid", None)
+    if pid is not None:
+        parts.append(f"bus monitor in process {pid}")
+    if parts:
+        print("modelctl teleop: " + "; ".join(parts), file=sys.stderr, flush=True)
+
+
 def run(args: argparse.Namespace) -> int:
     opts = _options(args)
     if not args.view and (args.host is not None or args.port is not None):
@@ -263,6 +288,8 @@ def run(args: argparse.Namespace) -> int:
     with build_session(opts) as session, contextlib.ExitStack() as stack:
         watchers: list[Any] = []
         view = None
+        if not args.quiet:
+            _say_processes(session)
         if args.view:
             from modelctl.view.live import LiveView
             from modelctl.view.server import DEFAULT_HOST, DEFAULT_PORT

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import argparse
 import sys
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from modelctl.cli._common import add_urdf_argument, fmt, load_arm, positive_int, print_json
-from modelctl.kinematics.crossval import TOLERANCE, Report, validate_omni, validate_schunk
-from modelctl.kinematics.selfcheck import validate_self
 from modelctl.resources import ARM_URDF, OMNI_URDF
+
+if TYPE_CHECKING:
+    from modelctl.kinematics.crossval import Report
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -31,6 +31,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from modelctl.kinematics.crossval import TOLERANCE, validate_omni, validate_schunk
+    from modelctl.kinematics.selfcheck import validate_self
+
     arm, arm_cfg = load_arm(args, ARM_URDF)
     master, master_cfg = load_arm(args, OMNI_URDF, required=True, flag="omni_urdf")
     rng = np.random.default_rng(args.seed)

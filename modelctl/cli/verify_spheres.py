@@ -15,20 +15,17 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from modelctl.cli._common import add_urdf_argument, positive_int, print_json
-from modelctl.config import load_config
-from modelctl.errors import ConfigError
-from modelctl.model import RobotModel
 from modelctl.resources import ARM_URDF, shipped_urdf
-from modelctl.safety.enclosure import TOLERANCE, Enclosure, check_enclosure, worst_by_link
-from modelctl.safety.rules import ExactPairs
-from modelctl.safety.settings import SelfCollisionSettings
-from modelctl.safety.spheres import SphereModel
-from modelctl.safety.verify import Verification, verify
-from modelctl.urdf import read_urdf
+
+if TYPE_CHECKING:
+    from modelctl.model import RobotModel
+    from modelctl.safety.enclosure import Enclosure
+    from modelctl.safety.settings import SelfCollisionSettings
+    from modelctl.safety.spheres import SphereModel
+    from modelctl.safety.verify import Verification
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -51,6 +48,12 @@ def load(urdf: Path, package_dirs: Sequence[Path] = ()) -> tuple[RobotModel, Sph
 def load_with_settings(urdf: Path, package_dirs: Sequence[Path] = ()
                        ) -> tuple[RobotModel, SphereModel, SelfCollisionSettings]:
     """:func:`load` and the ``[self_collision]`` settings (exact pairs, ignored pairs)."""
+    from modelctl.config import load_config
+    from modelctl.errors import ConfigError
+    from modelctl.model import RobotModel
+    from modelctl.safety.spheres import SphereModel
+    from modelctl.urdf import read_urdf
+
     read_urdf(urdf)                  # a missing or broken URDF is named before its .toml
     cfg = load_config(urdf, required=True)
     model = RobotModel.from_urdf(urdf, package_dirs, cfg.model.lock)
@@ -98,6 +101,8 @@ def _failures(enclosure: tuple[Enclosure, ...], v: Verification) -> list[str]:
 
 def _print_text(urdf: Path, args: argparse.Namespace, spheres: SphereModel,
                 enclosure: tuple[Enclosure, ...], v: Verification, elapsed: float) -> None:
+    from modelctl.safety.enclosure import TOLERANCE, worst_by_link
+
     n = v.samples
     print(f"modelctl verify-spheres: {urdf}, {n} configurations inside the joint limits "
           f"(seed {args.seed})")
@@ -160,6 +165,12 @@ def _print_text(urdf: Path, args: argparse.Namespace, spheres: SphereModel,
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from modelctl.safety.enclosure import check_enclosure, worst_by_link
+    from modelctl.safety.rules import ExactPairs
+    from modelctl.safety.verify import verify
+
     t0 = time.perf_counter()
     urdf = args.urdf if args.urdf is not None else shipped_urdf(ARM_URDF)
     model, spheres, settings = load_with_settings(urdf, args.package_dir)

@@ -22,15 +22,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import can
 import numpy as np
 
 from hardware.masters import open_master
+from hardware.masters.servo import ServoThreadMaster
 from hardware.masters.sim_omni import SimOmni
 from hardware.powercube import DriverOptions, PowerCubeArm
 from hardware.powercube.budget import cycle_budget
+from hardware.powercube.initstring import bus_config
 from hardware.powercube.settings import read_arm_settings
-from hardware.powercube.sim import SimulatedArmSession, start_simulated_arm
+from hardware.powercube.sim import SimulatedArmSession, start_lockstep_arm, thesis_arm_specs
+from hardware.powercube.sim.process import DEFAULT_LATENCY, ArmProcess, start_arm_process
 from modelctl.clock import RealClock, SimClock
 from modelctl.config import RobotConfig, config_path_for, load_config
 from modelctl.errors import ConfigError
@@ -39,6 +41,7 @@ from modelctl.loop.settings import LoopSettings
 from modelctl.loop.teleop import STATUS_NAMES, LoopParts, TeleopLoop
 from modelctl.model import RobotModel
 from modelctl.monitor.monitor import BusMonitor
+from modelctl.monitor.process import MonitorConfig, MonitorProcess
 from modelctl.operator.scripted import ScriptedOperator
 from modelctl.operator.skill import OperatorSkill
 from modelctl.resources import ARM_URDF, shipped_urdf
@@ -51,10 +54,15 @@ from modelctl.smoothing import EWMA
 from modelctl.teleop_settings import TeleopSettings, load_teleop_settings
 from strategies.registry import create as create_strategy
 
-#: reply timeout of the simulated arm's wire, s (see build_session)
+#: reply timeout of the simulated arm's wire in simulated time, s (see build_session)
 SIM_REPLY_TIMEOUT = 1.0
 #: masters whose time the loop may simulate
 SIMULATED_MASTERS = ("sim", "scripted", "replay")
+#: simulated masters that get a 1 kHz servo thread on the real clock
+SERVO_MASTERS = ("sim", "scripted")
+#: python-can interfaces on which a second handle sees every frame of the first (the bus
+#: monitor's own handle, in its own process)
+SHARED_INTERFACES = ("socketcan", "loopcan")
 
 
 @dataclass(frozen=True)
@@ -72,6 +80,8 @@ class SessionOptions:
     rate_hz: float | None = None
     duration: float | None = None
     seed: int = 0
+    #: run on the real clock: the simulated arm and the bus monitor in their own
+    #: processes, a simulated master sampled by a 1 kHz servo thread
     realtime: bool = False
     run_dir: Path | None = Path("runs")
     run_name: str | None = None
@@ -83,8 +93,11 @@ class SessionOptions:
     sim_specs: Any = None
     #: the model ↔ module map (default: the ``[arm]`` section beside the URDF)
     joint_map: Any = None
-    #: called with the simulator once it runs (tests inject faults this way)
+    #: called with the simulator once it runs (tests inject faults this way; simulated
+    #: time only: on the real clock the modules run in their own process)
     on_sim: Callable[[Any], None] | None = None
+    #: reply latency of the simulated modules on the real clock, s
+    sim_latency: float = DEFAULT_LATENCY
     #: ``--master zenoh``: the link to listen on (``modelctl.net.link.LinkOptions``) and the
     #: network master's timeouts (``modelctl.net.settings.NetSettings``)
     listen: Any = None
@@ -106,6 +119,8 @@ class Session:
     operator: ScriptedOperator | None = None
     sim: SimulatedArmSession | None = None
     run_dir: Path | None = None
+    #: the simulated arm's own process (a real-time session with the simulated arm)
+    arm_process: ArmProcess | None = None
     _closers: list[Callable[[], None]] = field(default_factory=list)
 
     def run(self) -> dict[str, Any]:
@@ -179,11 +194,8 @@ def build_session(opts: SessionOptions) -> Session:
     smoother = EWMA.from_settings(smoothing, model.nv, where)
 
     kind = opts.master.partition(":")[0]
-    simulated = opts.arm == "sim" and kind in SIMULATED_MASTERS
-    clock: Any = SimClock(pace=1.0 if opts.realtime else 0.0) if simulated else RealClock()
-    # the simulated arm answers from a thread of this process: on a loaded machine a reply
-    # can wait for the interpreter longer than a real module's 30 ms; a resent step would
-    # change the simulation, so the simulated wire is given time (real arms: the default)
+    simulated = opts.arm == "sim" and kind in SIMULATED_MASTERS and not opts.realtime
+    clock: Any = SimClock() if simulated else RealClock()
     arm_settings = read_arm_settings(config_path_for(model.urdf.path))
     if len(arm_settings.joint_ids) != model.nv:
         raise ConfigError(f"{arm_settings.path}: [arm] joint_ids has "
@@ -191,11 +203,20 @@ def build_session(opts: SessionOptions) -> Session:
                           f"{model.nv} joints; give one module id per joint")
     joint_map = opts.joint_map or arm_settings.map
     _check_limits(model)
+    # in simulated time a reply that never comes costs simulated time only (the lockstep
+    # wire); a real-time session keeps the real modules' timeout (DriverOptions' default)
     arm_config = arm_settings.arm_config(
         model.lower, model.upper, model.velocity_limit, rate_hz=settings.rate_hz,
-        joint_map=joint_map, options=DriverOptions(timeout=SIM_REPLY_TIMEOUT))
+        joint_map=joint_map,
+        options=DriverOptions(timeout=SIM_REPLY_TIMEOUT) if simulated else DriverOptions())
+    bus_init = None if opts.arm == "sim" else opts.arm
     _check_rate(settings, model.nv, opts.arm)
 
+    run_dir = None
+    if opts.run_dir is not None:
+        name = opts.run_name or (time.strftime("%Y%m%d-%H%M%S")
+                                 + f"-{opts.strategy}-seed{opts.seed}")
+        run_dir = _fresh(opts.run_dir / name)
     closers: list[Callable[[], None]] = []
     try:
         operator = None
@@ -207,36 +228,58 @@ def build_session(opts: SessionOptions) -> Session:
             master = open_master(opts.master, clock=clock,
                                  extra_kinds={"zenoh": _zenoh_kind(opts)})
             closers.append(master.close)
+        if not simulated and kind in SERVO_MASTERS:
+            # on the real clock a simulated device is sampled as OpenHaptics samples the
+            # Omni: by a 1 kHz servo thread beside the loop
+            master = ServoThreadMaster(master)
+            closers.append(master.close)
         sim = None
+        arm_process = None
         monitor = None
+        monitor_bus: dict[str, Any] | None = None
         if opts.arm == "sim":
-            sim = start_simulated_arm(config=arm_config, clock=clock.now, specs=opts.sim_specs)
-            closers.append(sim.close)
-            arm: Any = sim.arm
-            if opts.on_sim is not None:
-                opts.on_sim(sim.sim)
-            if opts.monitor:
-                bus = can.Bus(interface="virtual", channel=sim.channel)
-                closers.append(bus.shutdown)
-                monitor = BusMonitor(bus, model, joint_ids=arm_config.joint_ids,
-                                     table_height=table_height if table is not None else None,
-                                     obstacles=scene.obstacles, joint_map=joint_map)
+            specs = opts.sim_specs or thesis_arm_specs(tuple(arm_config.joint_ids),
+                                                       arm_config.gripper_id)
+            if simulated:
+                sim = start_lockstep_arm(clock, config=arm_config, specs=specs)
+                closers.append(sim.close)
+                arm: Any = sim.arm
+                if opts.on_sim is not None:
+                    opts.on_sim(sim.sim)
+                if opts.monitor:
+                    monitor = BusMonitor(sim.open_bus(), model, joint_ids=arm_config.joint_ids,
+                                         table_height=table_height if table is not None
+                                         else None, obstacles=scene.obstacles,
+                                         joint_map=joint_map)
+            else:
+                arm_process = start_arm_process(specs, latency=opts.sim_latency)
+                closers.append(arm_process.close)
+                monitor_bus = arm_process.bus_config()
+                arm = PowerCubeArm(dataclasses.replace(arm_config, init=monitor_bus))
         else:
-            arm = PowerCubeArm(dataclasses.replace(arm_config, init=opts.arm,
-                                                   options=DriverOptions()))
+            arm = PowerCubeArm(dataclasses.replace(arm_config, init=bus_init))
+            monitor_bus = _second_handle(bus_init)
+        if not simulated and opts.monitor and monitor_bus is not None:
+            monitor = MonitorProcess(MonitorConfig(
+                urdf=str(model.urdf.path), bus=monitor_bus,
+                joint_ids=tuple(arm_config.joint_ids),
+                table_height=table_height if table is not None else None,
+                obstacles=tuple((b.name, b.pose.tolist(), b.size.tolist())
+                                for b in scene.obstacles),
+                signs=tuple(joint_map.signs), offsets=tuple(joint_map.offsets),
+                report_file=str(run_dir / "monitor.json") if run_dir is not None else None))
+            closers.append(monitor.close)
+        if not simulated:
             arm.start()
             closers.append(arm.close)
-        run_dir = None
         log = None
-        if opts.run_dir is not None:
-            name = opts.run_name or (time.strftime("%Y%m%d-%H%M%S")
-                                     + f"-{opts.strategy}-seed{opts.seed}")
-            run_dir = _fresh(opts.run_dir / name)
+        if run_dir is not None:
             columns = TeleopLoop.log_columns(model, master.n_joints, guard.verdict.rule_names)
             log = RunLog(run_dir, columns, STATUS_NAMES)
         tip = (config.model.cutter_frame or config.model.tool_frame)
         contact = ContactCheck(model, scene.stations) if scene.stations else None
-        observers = [operator.observe] if operator is not None else []
+        observers = ([master.observe] if isinstance(master, ServoThreadMaster) else
+                     [operator.observe]) if operator is not None else []
         limits = config.safety.limits if config.safety is not None else None
         scale = limits.velocity_scale if limits is not None else 1.0
         margin = limits.margin if limits is not None else 0.0
@@ -261,9 +304,22 @@ def build_session(opts: SessionOptions) -> Session:
                 c()
         raise
     session = Session(opts, loop, model, config, teleop, scene, task, clock, operator, sim,
-                      run_dir)
+                      run_dir, arm_process=arm_process)
     session._closers = closers
     return session
+
+
+def _second_handle(init: Any) -> dict[str, Any] | None:
+    """The python-can configuration of a second, independent handle on the real arm's bus
+    (the bus monitor's), or None where the interface cannot share its bus across
+    processes."""
+    try:
+        cfg = bus_config(init)
+    except Exception:
+        return None
+    if cfg.interface not in SHARED_INTERFACES:
+        return None
+    return cfg.kwargs()
 
 
 def _zenoh_kind(opts: SessionOptions) -> Any:

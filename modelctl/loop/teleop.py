@@ -19,6 +19,7 @@ it was sent last; on the next press the strategy captures the master–slave off
 from __future__ import annotations
 
 import contextlib
+import gc
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -135,6 +136,8 @@ class TeleopLoop:
         self.buttons = 0
         self.status = RELEASED
         self.wall_s = 0.0
+        self._compute_s = 0.0
+        self._critical_s = 0.0
 
     # -- life cycle ---------------------------------------------------------------------
     def run(self, duration: float | None = None) -> dict[str, Any]:
@@ -159,6 +162,7 @@ class TeleopLoop:
                 raise
         finally:
             self.wall_s = time.perf_counter() - wall0
+            self._finish_monitor()
             summary = self.summary()
             if p.log is not None:
                 p.log.close(summary)
@@ -174,10 +178,37 @@ class TeleopLoop:
         self.q_meas[:] = q
         self.q_sent[:] = q
         self.q_start[:] = q
-        # compile and warm what runs every cycle before the first deadline
-        p.guard.check(q, q, p.settings.period)
-        self.t0 = p.clock.now()
+        # compile and warm what runs every cycle (the QP path included) before the first
+        # deadline; on the real clock, keep the collector off the objects built so far
+        p.guard.warm_up(q, p.settings.period)
         self._tip()
+        if p.contact is not None and p.task is not None:
+            p.contact.touching(q, p.task.standing)
+        if bool(getattr(p.clock, "realtime", False)):
+            gc.collect()
+            gc.freeze()
+        self.t0 = p.clock.now()
+
+    def _finish_monitor(self) -> None:
+        """Stop a monitor that runs apart (its own process) and take its last report."""
+        finish = getattr(self.p.monitor, "finish", None)
+        if finish is not None:
+            with contextlib.suppress(Exception):
+                finish()
+
+    def _check_monitor(self) -> None:
+        """The monitor's reports since the last cycle; a violation or a monitor that went
+        away halts the arm."""
+        mon = self.p.monitor
+        if mon is None:
+            return
+        try:
+            mon.poll()
+        except DeviceError as exc:
+            raise Halt("monitor", str(exc)) from None
+        if mon.unsafe_commands:
+            reason = mon.violations[0].reason if mon.violations else "?"
+            raise Halt("monitor", f"the bus monitor saw an unsafe command: {reason}")
 
     def _halt(self, h: Halt) -> None:
         self.halt = h
@@ -202,19 +233,18 @@ class TeleopLoop:
             start = clock.now()
             c0 = time.perf_counter()
             self._cycle(period)
-            compute = time.perf_counter() - c0
+            for w in p.watchers:
+                w(self)
+            self._check_monitor()
             self.cycles += 1
             next_t += period
+            # the deadline covers the whole cycle: master read to the last watcher
             missed = realtime and clock.lateness(next_t) > 0
-            self.timing.record(start, self._compute_s if not missed else compute, missed)
+            self.timing.record(start, self._compute_s, self._critical_s,
+                               time.perf_counter() - c0, missed)
             if missed and self.timing.consecutive_misses >= s.deadline_misses:
                 raise Halt("deadline", f"{self.timing.consecutive_misses} missed deadlines in "
                            f"a row at {s.rate_hz:g} Hz (the loop is too slow for its rate)")
-            for w in p.watchers:
-                w(self)
-            if p.monitor is not None and p.monitor.unsafe_commands:
-                reason = p.monitor.violations[0].reason if p.monitor.violations else "?"
-                raise Halt("monitor", f"the bus monitor saw an unsafe command: {reason}")
             self.t = clock.now() - self.t0
             if duration is not None and self.t >= duration:
                 self.end_reason = "duration"
@@ -291,6 +321,7 @@ class TeleopLoop:
         self.status_counts[self.status] += 1
         self._compute_s = time.perf_counter() - c0
         state = p.arm.send(q_send, dt)
+        self._critical_s = time.perf_counter() - c0
         q_prev_sent = self.q_prev
         q_prev_sent[:] = self.q_sent
         self.q_sent[:] = q_send
@@ -315,8 +346,6 @@ class TeleopLoop:
             np.fmin(self._min_margin, margins, out=self._min_margin)
         self._tip()
         self._task(t, ms.cut)
-        if p.monitor is not None:
-            p.monitor.poll()
         for obs in p.observers:
             obs(t, self.tip)
         if p.log is not None:
@@ -426,6 +455,8 @@ class TeleopLoop:
             if mon is not None else None,
             "min_guard_margin": self.min_guard_margin,
             "cycle_compute_us": timing["cycle_compute_us"],
+            "cycle_critical_us": timing["cycle_critical_us"],
+            "cycle_us": timing["cycle_us"],
             "period_jitter_us": timing["period_jitter_us"],
             "deadline_misses": timing["deadline_misses"],
             "rate_hz": p.settings.rate_hz,

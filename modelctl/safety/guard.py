@@ -139,6 +139,24 @@ class SafetyGuard:
         self._filter(q_prev, q, dt, project=False)
         return self.verdict
 
+    def warm_up(self, q: np.ndarray, dt: float) -> None:
+        """Run every per-cycle path once at ``q``: the exact check, and with the QP layer
+        the box, the rows' Jacobians and one solve, so that compilation and the solver's
+        first call happen before the first deadline, never on it. Remembers nothing."""
+        self.check(q, q, dt)
+        proj = self.projection
+        if proj is not None:
+            prev = self._prev_state(q, dt)
+            # a command one velocity step away on every joint: it is clipped and projected
+            step = np.where(np.isfinite(self.model.velocity_limit),
+                            np.asarray(self.model.velocity_limit) * dt * 2.0, 0.01)
+            cmd = np.clip(q + step, self.model.lower, self.model.upper)
+            if proj.prepare(prev, cmd):
+                proj.solve(prev, self._prev_safe)
+        self._prev_valid = False
+        self._prev_safe = False
+        self.verdict.reset()
+
     def filter(self, q_prev: np.ndarray, q_cmd: object, dt: float
                ) -> tuple[np.ndarray, Verdict]:
         """The configuration to send for ``q_cmd`` and the verdict (see module docstring)."""

@@ -1,5 +1,9 @@
 """Does the arm touch a station? Exact geometry (coal) with a bounding-sphere broad phase.
 
+The broad phase runs on the compiled forward kinematics of :mod:`modelctl.safety.kernels`
+(a few microseconds); coal and Pinocchio's geometry placements only for the objects whose
+bounding sphere reaches a station's.
+
 Thesis §9.1: touching the angled or the vertical station knocks it over. This is the
 task's physics, judged on the *measured* configuration with the URDF's collision geometry
 (never the guard's spheres). Built once; :meth:`ContactCheck.touching` is called every
@@ -12,7 +16,9 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from modelctl.kinematics.chain import Chain
 from modelctl.model import RobotModel
+from modelctl.safety import kernels
 from modelctl.scene.station import Station
 
 
@@ -43,7 +49,6 @@ class ContactCheck:
             self._arm_local.append(obj.placement.rotation @ c + obj.placement.translation)
             radii.append(r)
         self._arm_r = np.array(radii)
-        self._centres = np.zeros((len(self._arm), 3))
         self._stations = stations
         self._boxes: list[list[tuple[coal.Box, coal.Transform3s]]] = []
         self._spheres: list[tuple[np.ndarray, float]] = []
@@ -65,6 +70,23 @@ class ContactCheck:
             self._boxes.append(items)
         self._station_c = np.array([c for c, _ in self._spheres]).reshape(-1, 3)
         self._station_r = np.array([r for _, r in self._spheres])
+        # the broad phase as points and pairs of the compiled kernels: the arm objects'
+        # sphere centres on their joints, the stations' on the base (joint 0); a pair's
+        # limit is the two radii plus the tolerance
+        n_arm, n_st = len(self._arm), len(stations)
+        self._chain = kernels.pack_chain(Chain.from_model(model))
+        local = np.vstack([np.array(self._arm_local).reshape(-1, 3), self._station_c])
+        joints = np.array([*self._arm_joint, *([0] * n_st)], dtype=float)
+        self._points = kernels.pack_points(joints, local)
+        pi = np.repeat(np.arange(n_arm), n_st)
+        pk = n_arm + np.tile(np.arange(n_st), n_arm)
+        limit = (self._arm_r[pi] + self._station_r[pk - n_arm] + tolerance
+                 if n_arm and n_st else np.zeros(0))
+        self._pairs = kernels.pack_pairs(pi, pk, limit)
+        self._H = np.zeros((model.pin.njoints, 12))
+        self._world = np.zeros((len(local), 3))
+        self._diffs = np.zeros((len(pi), 3))
+        self._gaps = np.zeros(len(pi))
         self._request = coal.CollisionRequest()
         self._request.enable_contact = True
         self._request.security_margin = tolerance
@@ -72,19 +94,16 @@ class ContactCheck:
 
     def touching(self, q: np.ndarray, active: np.ndarray) -> list[int]:
         """Indices of the stations (where ``active``) that the arm at ``q`` touches."""
+        # broad phase (compiled FK): bounding spheres of the arm objects against those of
+        # the stations; a pair is near when its spheres overlap
+        kernels.evaluate(np.asarray(q, dtype=float), self._chain, self._points, self._pairs,
+                         self._H, self._world, self._diffs, self._gaps)
+        hits: list[int] = []
+        if not (self._gaps <= 0.0).any():
+            return hits
+        near = (self._gaps <= 0.0).reshape(len(self._arm), len(self._stations))
         m, ws = self.model, self.ws
         pin.forwardKinematics(m.pin, ws.data, m.to_pinocchio(q, ws.q_pin))
-        oMi = ws.data.oMi
-        centres = self._centres
-        for row, (j, c) in enumerate(zip(self._arm_joint, self._arm_local, strict=True)):
-            M = oMi[j]
-            centres[row] = M.rotation @ c + M.translation
-        # broad phase: bounding spheres of the arm objects against those of the stations
-        gap = np.linalg.norm(centres[:, None, :] - self._station_c[None], axis=2)
-        near = gap <= self._arm_r[:, None] + self._station_r[None] + self.tolerance
-        hits: list[int] = []
-        if not near.any():
-            return hits
         pin.updateGeometryPlacements(m.pin, ws.data, m.geometry, ws.geometry_data)
         oMg = ws.geometry_data.oMg
         geo = m.geometry.geometryObjects

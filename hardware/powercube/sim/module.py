@@ -29,17 +29,23 @@ from __future__ import annotations
 import math
 import struct
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 from typing import ClassVar
 
 from .. import protocol as p
 
-S = p.State
+#: the state bits as plain ints (``p.State``'s IntFlag arithmetic costs microseconds per
+#: operation, and the modules run it for every frame)
+S = SimpleNamespace(**{m.name: int(m) for m in p.State})
+_POWER_CYCLE_BITS = int(p.POWER_CYCLE_BITS)
+_WATCHDOG_ENABLE = int(p.Config.WATCHDOG_ENABLE)
+_SYNC_MOTION = int(p.Config.SYNC_MOTION)
 _MOTION_BITS = (S.MOTION | S.RAMP_ACC | S.RAMP_STEADY | S.RAMP_DEC | S.RAMP_END
                 | S.INPROGRESS | S.FULLBUFFER)
 #: Faults RESET clears (reference §5.1): everything but the power-cycle bits.
 _RESETTABLE = (S.ERROR | S.HALT | S.POWERFAULT | S.TOW_ERROR | S.COMM_ERROR | S.CURLIMIT
                | S.BEYOND_SOFT | S.POW_VOLT_ERR)
-_SUBSTEP = 0.001  # integration step, s of simulated time
+_SUBSTEP = 0.001  # integration step of ramps, homing and velocity moves, s of simulated time
 
 
 @dataclass
@@ -134,7 +140,7 @@ class SimModule:
         self.x = self.x if keep_position else s.initial_pos
         self.v = 0.0
         self.t = now
-        self.word = S.RAMP_END | (S(0) if s.needs_homing else S.HOME)
+        self.word = S.RAMP_END | (0 if s.needs_homing else S.HOME)
         self.mode = "idle"
         self.target = self.x
         self.step: tuple[float, float] | None = None  # (velocity, target)
@@ -168,8 +174,8 @@ class SimModule:
     def emergency_stop(self, bits: int = 0) -> None:
         """Automatic emergency stop: halt with ERROR and ``bits`` (reference §5.1)."""
         self._stop()
-        self.word |= S.HALT | S.ERROR | S(bits)
-        if bits & p.POWER_CYCLE_BITS or bits & S.POW_VOLT_ERR:
+        self.word |= S.HALT | S.ERROR | int(bits)
+        if bits & _POWER_CYCLE_BITS or bits & S.POW_VOLT_ERR:
             self.word |= S.POWERFAULT
 
     def inject_fault(self, bits: int = int(S.TOW_ERROR)) -> None:
@@ -180,7 +186,7 @@ class SimModule:
         """RESET (reference §5.1): clears resettable faults; power-cycle faults stay."""
         self._stop()  # ASSUMPTION: drops a command queued under SYNC_MOTION
         self.word |= S.RAMP_END
-        if self.word & p.POWER_CYCLE_BITS:
+        if self.word & _POWER_CYCLE_BITS:
             self.word |= S.ERROR | S.POWERFAULT
             return
         self.word &= ~_RESETTABLE
@@ -191,7 +197,7 @@ class SimModule:
         """Integrate the motion from the last time to ``now``."""
         if now <= self.t:
             return
-        if self.act_config & p.Config.WATCHDOG_ENABLE and \
+        if self.act_config & _WATCHDOG_ENABLE and \
                 now - self.last_watchdog > self.spec.watchdog_timeout and not self.faulted:
             # U: the watchdog's reaction is unknown (reference §6.4); the simulator halts
             self.emergency_stop()
@@ -199,10 +205,43 @@ class SimModule:
             self.t = now
             return
         while self.t < now and self.mode != "idle":
+            if self.mode == "step":
+                self._step_segment(now)
+                continue
             h = min(_SUBSTEP, now - self.t)
             self._substep(h)
             self.t += h
         self.t = now
+
+    def _step_segment(self, now: float) -> None:
+        """A step move is a constant velocity to its target: advance in closed form to the
+        target (then the buffered step starts at that very moment) or to ``now``."""
+        assert self.step is not None
+        vel, target = self.step
+        x0 = self.x
+        reach = (target - x0) / vel
+        if self.t + reach <= now:
+            self.t += max(reach, 0.0)
+            self._step_reached(target)
+        else:
+            self.x = x0 + vel * (now - self.t)
+            self.v = vel
+            self.t = now
+        self._check_limits(x0)
+
+    def _step_reached(self, target: float) -> None:
+        self.x = target
+        self.step = None
+        if self.buffered is not None:
+            tgt, dur = self.buffered
+            self.buffered = None
+            self.word &= ~S.FULLBUFFER
+            self._start_step(tgt, dur)
+        else:
+            self.mode = "idle"
+            self.v = 0.0
+            self.word &= ~_MOTION_BITS
+            self.word |= S.RAMP_END
 
     def _substep(self, h: float) -> None:
         x0 = self.x
@@ -214,26 +253,6 @@ class SimModule:
             if self.mode == "idle":
                 self.x = self.spec.home_pos
                 self.word |= S.HOME | S.RAMP_END
-        elif self.mode == "step":
-            assert self.step is not None
-            vel, target = self.step
-            nx = self.x + vel * h
-            if (target - nx) * vel <= 0:
-                self.x = target
-                self.step = None
-                if self.buffered is not None:
-                    tgt, dur = self.buffered
-                    self.buffered = None
-                    self.word &= ~S.FULLBUFFER
-                    self._start_step(tgt, dur)
-                else:
-                    self.mode = "idle"
-                    self.v = 0.0
-                    self.word &= ~_MOTION_BITS
-                    self.word |= S.RAMP_END
-            else:
-                self.x = nx
-                self.v = vel
         elif self.mode == "vel":
             dv = self.vel_cmd - self.v
             step = self.max_acc * h
@@ -485,7 +504,7 @@ class SimModule:
             t = None
         x_before = self.x
         if not self.faulted and math.isfinite(value):
-            if self.act_config & p.Config.SYNC_MOTION:
+            if self.act_config & _SYNC_MOTION:
                 self.pending = (motion, value, t)
             else:
                 self._execute(motion, value, t)

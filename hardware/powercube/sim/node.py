@@ -1,35 +1,44 @@
-"""The simulated arm as a node on a python-can bus: its own ``can.Bus``, its own thread.
+"""The simulated modules as one CAN node: frames in, replies out; no bus, no thread, no lock.
 
-:class:`SimulatedArm` answers requests to ``0x0E0+id`` / ``0x0C0+id`` on ``0x0A0+id`` and
-obeys broadcasts on 0x100, exactly as the protocol reference describes, for a set of
-:class:`~.module.SimModule`. It runs on python-can's ``virtual`` interface (in-process) or on
-any real interface such as SocketCAN ``vcan0``. Fault injection: dropped replies, late
-replies, a module that stops answering, a module that enters an error state, CAN error
-frames.
+:class:`SimNode` answers requests to ``0x0E0+id`` / ``0x0C0+id`` with replies on
+``0x0A0+id`` and obeys broadcasts on 0x100, exactly as the protocol reference describes,
+for a set of :class:`~.module.SimModule`. It is driven from outside, with the time given
+on every call, so that three front ends share it:
 
-The dynamics use ``clock`` (injectable; default ``time.monotonic``); reply delays are real
-time, since they concern the wire.
+- :class:`~.threaded.SimulatedArm`: its own python-can bus and thread (real time; any
+  python-can interface, e.g. SocketCAN ``vcan0``);
+- :class:`~.lockstep.LockstepWire`: in the caller's thread on simulated time (a session in
+  simulated time: every frame answered as it is sent, deterministic);
+- :mod:`hardware.loopcan.wire`: a CAN wire between processes on loopback (real time, with
+  the wire time of every frame at the bit rate).
+
+Replies are scheduled, not sent: :meth:`SimNode.receive` queues each reply at the time it
+is due (the request's time, plus the modules' reply ``latency``, plus an injected delay),
+in order per module (a reply never overtakes an earlier one of the same module), and the
+front end takes them with :meth:`SimNode.pop_due`. Two clocks may be given: ``now`` moves
+the modules' dynamics, ``at`` the reply schedule (the threaded front end keeps its reply
+delays on the wall clock while the dynamics may follow a simulation clock).
+
+Fault injection: dropped, rewritten or late replies, a module that stops answering, a
+module that enters an error state, CAN error frames, power cycles.
 """
 
 from __future__ import annotations
 
 import collections
-import contextlib
-import logging
-import threading
-import time
-from collections.abc import Callable, Iterable, Mapping
+import heapq
+import itertools
+import math
+from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Any
-
-import can
 
 from .. import protocol as p
 from ..errors import PowerCubeError
-from ..initstring import BusConfig, bus_config, open_bus
 from .module import ModuleSpec, SimModule, thesis_arm_specs
 
-log = logging.getLogger(__name__)
+#: arbitration id of the CAN error frames the simulator emits (fault injection)
+ERROR_FRAME_ID = 0x004
+_DISABLE_ACK = int(p.Config.DISABLE_ACK)
 
 
 @dataclass
@@ -55,117 +64,75 @@ class ModuleSnapshot:
     link_position: float = 0.0
 
 
-class SimulatedArm:
-    """Simulated PowerCube modules on their own python-can bus, served by their own thread.
+@dataclass(frozen=True, slots=True)
+class Outgoing:
+    """A frame the node puts on the bus: a reply, or an error frame (fault injection)."""
 
-    ``bus`` is a python-can bus the simulator owns, or a configuration / init string it
-    opens (``{"interface": "virtual", "channel": "arm"}``, ``"SOCKETCAN:vcan0,1000"``).
+    arbitration_id: int
+    data: bytes
+    is_error_frame: bool = False
+
+
+class SimNode:
+    """Simulated PowerCube modules as one bus node (see the module docstring).
+
+    ``latency``: how long a module takes from the end of a request on the wire to the start
+    of its reply, s (0: at once). ``log_frames`` bounds :attr:`received`.
     """
 
-    def __init__(
-        self,
-        bus: can.BusABC | str | Mapping[str, Any] | BusConfig,
-        specs: Iterable[ModuleSpec] | None = None,
-        *,
-        clock: Callable[[], float] = time.monotonic,
-        log_frames: int = 10_000,
-    ) -> None:
+    def __init__(self, specs: Iterable[ModuleSpec] | None = None, now: float = 0.0, *,
+                 latency: float = 0.0, log_frames: int = 10_000) -> None:
         specs = list(specs) if specs is not None else thesis_arm_specs()
         ids = [s.module_id for s in specs]
         if len(set(ids)) != len(ids):
             raise PowerCubeError(f"simulated module ids {ids} contain duplicates")
         for i in ids:
             p.check_module_id(i)
-        self.bus = bus if isinstance(bus, can.BusABC) else open_bus(bus_config(bus))
-        self.clock = clock
-        now = clock()
+        if not (math.isfinite(latency) and latency >= 0.0):
+            raise PowerCubeError(f"reply latency {latency!r} s must be >= 0")
+        self.latency = float(latency)
         self.modules: dict[int, SimModule] = {s.module_id: SimModule(s, now) for s in specs}
+        self._module_list = tuple(self.modules.values())
         self._faults: dict[int, _Faults] = {i: _Faults() for i in ids}
-        self._error_frames = 0
-        self._lock = threading.RLock()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self._scheduled: list[tuple[float, can.Message]] = []
+        self._due: list[tuple[float, int, Outgoing]] = []
+        self._seq = itertools.count()
         self._last_due: dict[int, float] = {}
         #: Received frames (arbitration id, data), newest last, bounded.
         self.received: collections.deque[tuple[int, bytes]] = collections.deque(maxlen=log_frames)
         self.replies_sent = 0
         self.replies_dropped = 0
         self.frames_handled = 0
-        self._handled = threading.Condition(self._lock)
-
-    # -- life cycle ------------------------------------------------------------------------
-
-    def start(self) -> SimulatedArm:
-        """Start serving the bus in a background (daemon) thread."""
-        if self._thread is None:
-            self._thread = threading.Thread(target=self._run, name="powercube-sim",
-                                            daemon=True)
-            self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        """Stop the thread and release the bus."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-            self._thread = None
-        with contextlib.suppress(can.CanError):
-            self.bus.shutdown()
-
-    def __enter__(self) -> SimulatedArm:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            with self._lock:
-                wake = 0.005
-                if self._scheduled:
-                    wake = max(0.0, min(wake, self._scheduled[0][0] - time.monotonic()))
-            try:
-                msg = self.bus.recv(wake)
-            except (can.CanError, OSError, ValueError):
-                if self._stop.is_set():
-                    return
-                log.exception("simulator: receive failed")
-                time.sleep(0.01)
-                continue
-            with self._lock:
-                now = self.clock()
-                if msg is not None:
-                    self._handle(msg, now)
-                for m in self.modules.values():
-                    m.advance(now)
-                self._flush()
-                self._handled.notify_all()  # lets wait_for() re-check time-driven predicates
+        self.error_frames = 0
 
     # -- frames ----------------------------------------------------------------------------
 
-    def _handle(self, msg: can.Message, now: float) -> None:
-        if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
-            return
-        arb = msg.arbitration_id
-        data = bytes(msg.data)
+    def receive(self, arbitration_id: int, data: bytes | bytearray, now: float,
+                at: float | None = None, *, is_error_frame: bool = False,
+                is_remote_frame: bool = False, is_extended_id: bool = False) -> bool:
+        """Take one frame seen on the bus at time ``now`` (dynamics) / ``at`` (the reply
+        schedule; default ``now``). Returns True when it was addressed to this node."""
+        if is_error_frame or is_remote_frame or is_extended_id:
+            return False
+        arb = arbitration_id
         if arb == p.ID_ALL:
-            self.received.append((arb, data))
-            for m in self.modules.values():
-                m.handle_broadcast(data, now)
+            payload = bytes(data)
+            self.received.append((arb, payload))
+            for m in self._module_list:
+                m.handle_broadcast(payload, now)
         else:
             base = arb & p.ID_BASE_MASK
             module = self.modules.get(arb - base) if base in (p.ID_PUT, p.ID_GET) else None
             if module is None:
-                return
-            self.received.append((arb, data))
-            reply = module.handle(data, now)
-            if reply is not None and not module.act_config & p.Config.DISABLE_ACK:
-                self._reply(module.id, reply)
+                return False
+            payload = bytes(data)
+            self.received.append((arb, payload))
+            reply = module.handle(payload, now)
+            if reply is not None and not module.act_config & _DISABLE_ACK:
+                self._schedule_reply(module.id, reply, now if at is None else at)
         self.frames_handled += 1
-        self._handled.notify_all()
+        return True
 
-    def _reply(self, module: int, data: bytes) -> None:
+    def _schedule_reply(self, module: int, data: bytes, at: float) -> None:
         f = self._faults[module]
         if f.silent:
             self.replies_dropped += 1
@@ -176,127 +143,99 @@ class SimulatedArm:
             return
         if f.rewrite is not None and data.startswith(f.rewrite[0]):
             data = f.rewrite[1]
-        msg = can.Message(arbitration_id=p.ID_ACK + module, data=data, is_extended_id=False)
-        now = time.monotonic()
-        due = now
+        due = at + self.latency
         if f.delay > 0 and (f.delay_count is None or f.delay_count > 0):
             if f.delay_count is not None:
                 f.delay_count -= 1
-            due = now + f.delay
+            due += f.delay
         # a module answers in order: a reply never overtakes a delayed earlier one
-        due = max(due, self._last_due.get(module, 0.0))
-        if due <= now:
-            self._send(msg)
-            return
+        due = max(due, self._last_due.get(module, -math.inf))
         self._last_due[module] = due
-        self._scheduled.append((due, msg))
-        self._scheduled.sort(key=lambda e: e[0])
+        heapq.heappush(self._due, (due, next(self._seq),
+                                   Outgoing(p.ID_ACK + module, data)))
 
-    def _send(self, msg: can.Message) -> None:
-        try:
-            self.bus.send(msg)
-            self.replies_sent += 1
-            self._handled.notify_all()
-        except can.CanError:
-            log.exception("simulator: sending a reply failed")
+    @property
+    def next_due(self) -> float:
+        """When the next queued frame is due (inf: none queued)."""
+        return self._due[0][0] if self._due else math.inf
 
-    def _flush(self) -> None:
-        now = time.monotonic()
-        while self._scheduled and self._scheduled[0][0] <= now:
-            _, msg = self._scheduled.pop(0)
-            self._send(msg)
+    def pop_due(self, at: float) -> Outgoing | None:
+        """The next frame due at or before ``at`` (schedule time), or None."""
+        if self._due and self._due[0][0] <= at:
+            out = heapq.heappop(self._due)[2]
+            if not out.is_error_frame:
+                self.replies_sent += 1
+            return out
+        return None
+
+    def advance(self, now: float) -> None:
+        """Move every module's dynamics to ``now``."""
+        for m in self._module_list:
+            m.advance(now)
 
     # -- inspection ------------------------------------------------------------------------
 
-    def snapshot(self, module: int) -> ModuleSnapshot:
-        """Consistent copy of a module's state, advanced to now."""
-        with self._lock:
-            m = self.modules[module]
-            m.advance(self.clock())
-            return ModuleSnapshot(m.id, m.x, m.v, p.State(int(m.word)), m.mode, m.act_config,
-                                  m.link_position())
-
-    def wait_handled(self, count: int, timeout: float = 2.0) -> bool:
-        """Wait until at least ``count`` frames have been handled (an event, not a sleep)."""
-        with self._handled:
-            return self._handled.wait_for(lambda: self.frames_handled >= count, timeout)
-
-    def wait_for(self, predicate: Callable[[SimulatedArm], bool], timeout: float = 2.0) -> bool:
-        """Wait (on the simulator's frame-handled condition) until ``predicate(self)`` holds;
-        the predicate runs under the simulator's lock."""
-        with self._handled:
-            return self._handled.wait_for(lambda: predicate(self), timeout)
+    def snapshot(self, module: int, now: float) -> ModuleSnapshot:
+        """Consistent copy of a module's state, advanced to ``now``."""
+        m = self.modules[module]
+        m.advance(now)
+        return ModuleSnapshot(m.id, m.x, m.v, p.State(int(m.word)), m.mode, m.act_config,
+                              m.link_position())
 
     def all_halted(self) -> bool:
         """Every module has HALT set."""
-        with self._lock:
-            return all(m.word & p.State.HALT for m in self.modules.values())
-
-    def wait_replies_sent(self, count: int, timeout: float = 2.0) -> bool:
-        """Wait until at least ``count`` replies have been sent in total."""
-        with self._handled:
-            return self._handled.wait_for(lambda: self.replies_sent >= count, timeout)
+        return all(m.word & p.State.HALT for m in self._module_list)
 
     def forbidden_frames(self) -> list[tuple[int, bytes]]:
         """Frames the driver must never send in normal operation (save-to-flash, DEF_*
         writes, baud change; reference §9.6) that the modules received."""
-        with self._lock:
-            return [(m.id, f) for m in self.modules.values() for f in m.forbidden]
+        return [(m.id, f) for m in self._module_list for f in m.forbidden]
 
     # -- fault injection -------------------------------------------------------------------
 
     def rewrite_replies(self, module: int, prefix: bytes, replacement: bytes | None) -> None:
-        """Fault injection: every reply of ``module`` starting with ``prefix`` is replaced by
-        ``replacement`` (None: stop). For replies a test defines, e.g. a firmware that answers
-        a SET without the 0x64 byte."""
-        with self._lock:
-            self._faults[module].rewrite = None if replacement is None else (
-                bytes(prefix), bytes(replacement))
+        """Every reply of ``module`` starting with ``prefix`` is replaced by ``replacement``
+        (None: stop). For replies a test defines, e.g. a firmware that answers a SET
+        without the 0x64 byte."""
+        self._faults[module].rewrite = None if replacement is None else (
+            bytes(prefix), bytes(replacement))
 
     def drop_replies(self, module: int, count: int = 1) -> None:
         """Do not send the next ``count`` replies of ``module``."""
-        with self._lock:
-            self._faults[module].drop = count
+        self._faults[module].drop = count
 
     def delay_replies(self, module: int, delay: float, count: int | None = None) -> None:
         """Send ``module``'s replies ``delay`` s late (the next ``count``, or all)."""
-        with self._lock:
-            self._faults[module].delay = delay
-            self._faults[module].delay_count = count
+        self._faults[module].delay = delay
+        self._faults[module].delay_count = count
 
     def silence(self, module: int, silent: bool = True) -> None:
         """``module`` stops answering (it still obeys commands and broadcasts)."""
-        with self._lock:
-            self._faults[module].silent = silent
+        self._faults[module].silent = silent
 
-    def inject_error(self, module: int, bits: int = int(p.State.TOW_ERROR)) -> None:
+    def inject_error(self, module: int, now: float, bits: int = int(p.State.TOW_ERROR)
+                     ) -> None:
         """``module`` enters an error state (ERROR|HALT|``bits``; power bits add
         POWERFAULT) and stops; it latches until RESET (or a power cycle)."""
-        with self._lock:
-            m = self.modules[module]
-            m.advance(self.clock())
-            m.inject_fault(bits)
+        m = self.modules[module]
+        m.advance(now)
+        m.inject_fault(bits)
 
-    def bus_error(self, count: int = 1) -> None:
-        """Send ``count`` CAN error frames (works on the virtual interface; real interfaces
-        generally refuse to transmit error frames)."""
-        with self._lock:
-            for _ in range(count):
-                self._send(can.Message(arbitration_id=0x004, data=bytes(8),
-                                       is_error_frame=True, is_extended_id=False))
-                self._error_frames += 1
+    def error_frames_now(self, at: float, count: int = 1) -> None:
+        """Queue ``count`` CAN error frames, due at ``at``."""
+        for _ in range(count):
+            heapq.heappush(self._due, (at, next(self._seq),
+                                       Outgoing(ERROR_FRAME_ID, bytes(8), is_error_frame=True)))
+            self.error_frames += 1
 
-    def power_cycle(self, module: int | None = None) -> None:
+    def power_cycle(self, now: float, module: int | None = None) -> None:
         """Switch one module (or all) off and on: clears every fault, loses HOME."""
-        with self._lock:
-            now = self.clock()
-            for m in self.modules.values():
-                if module is None or m.id == module:
-                    m.power_cycle(now)
+        for m in self._module_list:
+            if module is None or m.id == module:
+                m.power_cycle(now)
 
     def clear_faults(self) -> None:
         """Remove all injected reply faults (module error states stay latched)."""
-        with self._lock:
-            for f in self._faults.values():
-                f.drop, f.delay, f.delay_count, f.silent = 0, 0.0, None, False
-                f.rewrite = None
+        for f in self._faults.values():
+            f.drop, f.delay, f.delay_count, f.silent = 0, 0.0, None, False
+            f.rewrite = None

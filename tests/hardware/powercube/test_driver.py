@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from hardware.powercube import protocol as p
+from hardware.powercube.cyclic import CyclicStep
 from hardware.powercube.driver import DriverOptions, PowerCube
 from hardware.powercube.errors import (
     ArmHalted,
@@ -167,7 +168,7 @@ def test_missing_module_at_open(sim: SimulatedArm, channel: str, options: Driver
 
 
 def test_cyclic_command_frames(cube: PowerCube, sim: SimulatedArm) -> None:
-    cyc = cube.cyclic([1, 2, 3, 4, 5], horizon=0.01)
+    cyc = CyclicStep(cube, [1, 2, 3, 4, 5], horizon=0.01)
     q = np.array([0.001, -0.001, 0.0, 0.0005, 0.0])
     cyc.send(q, 0.01)
     for j, v in zip(range(1, 6), q, strict=True):
@@ -182,7 +183,7 @@ def test_cyclic_refuses_steps_beyond_the_velocity_limit(cube: PowerCube, sim: Si
                                                          ) -> None:
     """Nothing but the judged configuration is sent: a step the velocity limit forbids is
     refused and halts the arm (it used to be clipped into a configuration nobody judged)."""
-    cyc = cube.cyclic([1, 2, 3, 4, 5], horizon=0.01)
+    cyc = CyclicStep(cube, [1, 2, 3, 4, 5], horizon=0.01)
     cyc.prime()
     # host limit of module 1 is its own 0.66 rad/s here: dt = 10 ms → 0.0066 rad allowed
     cyc.send(np.array([0.0066, 0.0, 0.0, 0.0, 0.0]), 0.01)
@@ -199,7 +200,7 @@ def test_cyclic_restarts_from_the_arm_after_another_move(cube: PowerCube, sim: S
                                                          ) -> None:
     """After a ramp move of a joint the cyclic command starts from where the joints are,
     not from its own stale last target."""
-    cyc = cube.cyclic([1, 2, 3, 4, 5], horizon=0.01)
+    cyc = CyclicStep(cube, [1, 2, 3, 4, 5], horizon=0.01)
     cyc.send(np.zeros(5), 0.01)
     cube.move_ramp(1, 0.1, 0.3, 0.8)
     cube.wait_motion_end([1], timeout=10.0)
@@ -214,7 +215,7 @@ def test_cyclic_restarts_from_the_arm_after_another_move(cube: PowerCube, sim: S
 )
 def test_cyclic_bad_input_halts_and_sends_nothing(cube: PowerCube, sim: SimulatedArm,
                                                   q: np.ndarray, match: str) -> None:
-    cyc = cube.cyclic([1, 2, 3, 4, 5])
+    cyc = CyclicStep(cube, [1, 2, 3, 4, 5])
     cyc.prime()
     steps_before = sum(len(frames_to(sim, 0x0E0 + j)) for j in range(1, 6))
     with pytest.raises(CommandError, match=match):
@@ -228,6 +229,6 @@ def test_cyclic_bad_input_halts_and_sends_nothing(cube: PowerCube, sim: Simulate
 
 
 def test_cyclic_bad_dt(cube: PowerCube) -> None:
-    cyc = cube.cyclic([1, 2, 3, 4, 5])
+    cyc = CyclicStep(cube, [1, 2, 3, 4, 5])
     with pytest.raises(CommandError, match="dt"):
         cyc.send(np.zeros(5), -0.01)

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from hardware.powercube import protocol as p
-from hardware.powercube.driver import CyclicStep, PowerCube
+from hardware.powercube.cyclic import CyclicStep
+from hardware.powercube.driver import PowerCube
 from hardware.powercube.errors import (
     ArmHalted,
     BusError,
@@ -41,7 +42,7 @@ def assert_halted(cube: PowerCube, sim: SimulatedArm) -> None:
 
 def test_single_dropped_reply_is_retried(cube: PowerCube, sim: SimulatedArm,
                                          caplog: pytest.LogCaptureFixture) -> None:
-    cyc = cube.cyclic(JOINTS)
+    cyc = CyclicStep(cube, JOINTS)
     stream(cyc, 3)
     sim.drop_replies(3, 1)
     with caplog.at_level(logging.WARNING):
@@ -52,7 +53,7 @@ def test_single_dropped_reply_is_retried(cube: PowerCube, sim: SimulatedArm,
 
 
 def test_dropped_replies_beyond_the_retry(cube: PowerCube, sim: SimulatedArm) -> None:
-    cyc = cube.cyclic(JOINTS)
+    cyc = CyclicStep(cube, JOINTS)
     stream(cyc, 3)
     sim.drop_replies(3, 2)
     with pytest.raises(ReplyTimeout, match="module 3 did not answer MOVE FSTEP_EXT") as info:
@@ -62,7 +63,7 @@ def test_dropped_replies_beyond_the_retry(cube: PowerCube, sim: SimulatedArm) ->
 
 
 def test_module_stops_answering(cube: PowerCube, sim: SimulatedArm) -> None:
-    cyc = cube.cyclic(JOINTS)
+    cyc = CyclicStep(cube, JOINTS)
     stream(cyc, 3)
     sim.silence(4)
     with pytest.raises(ReplyTimeout, match="module 4"):
@@ -74,7 +75,7 @@ def test_module_stops_answering(cube: PowerCube, sim: SimulatedArm) -> None:
 
 
 def test_one_late_reply_is_paired_correctly(cube: PowerCube, sim: SimulatedArm) -> None:
-    cyc = cube.cyclic(JOINTS)
+    cyc = CyclicStep(cube, JOINTS)
     stream(cyc, 3)
     sim.delay_replies(2, 1.4 * cube.options.timeout, count=1)
     stream(cyc, 3)
@@ -84,7 +85,7 @@ def test_one_late_reply_is_paired_correctly(cube: PowerCube, sim: SimulatedArm) 
 
 
 def test_persistently_late_replies(cube: PowerCube, sim: SimulatedArm) -> None:
-    cyc = cube.cyclic(JOINTS)
+    cyc = CyclicStep(cube, JOINTS)
     stream(cyc, 3)
     sim.delay_replies(2, 1.4 * cube.options.timeout)
     # the marker request's reply is late as well: the resynchronisation times out
@@ -96,7 +97,7 @@ def test_persistently_late_replies(cube: PowerCube, sim: SimulatedArm) -> None:
 
 def test_repeated_late_replies_within_the_retry_window(cube: PowerCube, sim: SimulatedArm
                                                        ) -> None:
-    cyc = cube.cyclic(JOINTS)
+    cyc = CyclicStep(cube, JOINTS)
     stream(cyc, 3)
     sim.delay_replies(2, 1.4 * cube.options.timeout, count=1)
     stream(cyc, 2)
@@ -115,7 +116,7 @@ def test_very_late_replies_time_out(cube: PowerCube, sim: SimulatedArm) -> None:
 
 
 def test_module_enters_error_state(cube: PowerCube, sim: SimulatedArm) -> None:
-    cyc = cube.cyclic(JOINTS)
+    cyc = CyclicStep(cube, JOINTS)
     stream(cyc, 3)
     sim.inject_error(3, int(S.TOW_ERROR))
     text = re.escape("module 3 reports ERROR|HOME|HALT|TOW_ERROR: following error")
@@ -130,7 +131,7 @@ def test_module_enters_error_state(cube: PowerCube, sim: SimulatedArm) -> None:
 
 
 def test_power_fault_needs_a_power_cycle(cube: PowerCube, sim: SimulatedArm) -> None:
-    cyc = cube.cyclic(JOINTS)
+    cyc = CyclicStep(cube, JOINTS)
     stream(cyc, 2)
     sim.inject_error(1, int(S.POW_FET_TEMP))
     with pytest.raises(NeedsPowerCycle, match=r"POW_FET_TEMP.*switch the arm off and on"):
@@ -144,17 +145,17 @@ def test_power_fault_needs_a_power_cycle(cube: PowerCube, sim: SimulatedArm) -> 
 
 
 def test_bus_error_frame(cube: PowerCube, sim: SimulatedArm) -> None:
-    cyc = cube.cyclic(JOINTS)
+    cyc = CyclicStep(cube, JOINTS)
     stream(cyc, 2)
     sim.bus_error()
-    sim.wait_for(lambda s: s._error_frames >= 1)
+    sim.wait_for(lambda s: s.node.error_frames >= 1)
     with pytest.raises(BusError, match="CAN error frame"):
         stream(cyc, 2)
     assert_halted(cube, sim)
 
 
 def test_send_failure_on_a_closed_bus(cube: PowerCube, sim: SimulatedArm) -> None:
-    cyc = cube.cyclic(JOINTS)
+    cyc = CyclicStep(cube, JOINTS)
     stream(cyc, 5)
     cube.bus.shutdown()
     with pytest.raises(BusError, match="failed"):

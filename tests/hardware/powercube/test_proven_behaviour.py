@@ -14,6 +14,7 @@ import pytest
 
 from hardware.powercube import protocol as p
 from hardware.powercube.arm import ArmConfig
+from hardware.powercube.cyclic import CyclicStep
 from hardware.powercube.driver import DriverOptions, PowerCube
 from hardware.powercube.errors import ArmHalted, CommandError, ModuleFault, UnexpectedReply
 from hardware.powercube.sim import SimulatedArm, start_simulated_arm, thesis_arm_specs
@@ -85,7 +86,7 @@ def test_explicit_start_runs_queued_moves_then_wait_sees_them(cube: PowerCube,
 def test_cyclic_target_is_exactly_the_commanded_configuration(cube: PowerCube,
                                                               sim: SimulatedArm) -> None:
     """The horizon stretches the step time only: the wire carries q itself."""
-    cyc = cube.cyclic(JOINTS, horizon=0.01)
+    cyc = CyclicStep(cube, JOINTS, horizon=0.01)
     cyc.prime()
     q = np.array([0.004, -0.003, 0.002, 0.001, -0.004])
     cyc.send(q, 0.01)

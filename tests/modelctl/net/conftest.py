@@ -4,7 +4,6 @@ an arm's session with the network as its master, and an operator's station in a 
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import math
 import socket
 import threading
@@ -70,12 +69,11 @@ def tls_link(port: int, listen: bool, folder: Path, identity: str) -> LinkOption
 
 def arm_session(link: LinkOptions, run_dir: Path, net: NetSettings | None = None,
                 duration: float = 3.0) -> Any:
-    """The arm's station (simulated arm, bus monitor, no scene) at 50 Hz; missed deadlines
-    do not halt it (the shared test machine is slow; this is not what is tested here)."""
+    """The arm's station (simulated arm and bus monitor in their own processes, no scene)
+    at 50 Hz, with the shipped deadline settings."""
     s = build_session(SessionOptions(master="zenoh", listen=link, net=net or NetSettings(),
                                      no_scene=True, duration=duration, rate_hz=50.0,
                                      run_dir=run_dir, run_name="arm"))
-    s.loop.p.settings = dataclasses.replace(s.loop.p.settings, deadline_misses=10 ** 6)
     s.loop.p.task = None          # free motion: no task that is finished at once
     return s
 

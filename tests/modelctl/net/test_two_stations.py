@@ -6,7 +6,6 @@ of real time)."""
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -24,13 +23,8 @@ DURATION = 300.0
 
 
 def test_two_processes_scripted_operator(tmp_path: Path) -> None:
-    # the shipped files, with missed deadlines not halting (a shared, slow test machine)
-    src = shipped_urdf(ARM_URDF).parent
-    urdf_dir = tmp_path / "urdf"
-    shutil.copytree(src, urdf_dir)
-    with open(urdf_dir / "schunk_5dof.teleop.toml", "a") as f:
-        f.write("\n[loop]\ndeadline_misses = 100000\n")
-    urdf = urdf_dir / ARM_URDF
+    # the shipped files and their shipped deadline settings
+    urdf = shipped_urdf(ARM_URDF)
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"
     mc = [sys.executable, "-m", "modelctl"]
