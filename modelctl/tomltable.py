@@ -38,6 +38,14 @@ class Table:
             raise ConfigError(f"{self._where(key)} = {value!r} must be a non-empty string")
         return value
 
+    def choice_or(self, key: str, default: str, choices: tuple[str, ...]) -> str:
+        """A string that must be one of ``choices`` (``default`` when absent)."""
+        value = self.string(key, default)
+        if value not in choices:
+            raise ConfigError(f"{self._where(key)} = {value!r} must be one of "
+                              f"{', '.join(repr(c) for c in choices)}")
+        return str(value)
+
     def number(self, key: str, positive: bool = False) -> float:
         self.used.add(key)
         if key not in self.data:

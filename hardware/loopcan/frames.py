@@ -39,23 +39,31 @@ def encode_parts(timestamp: float, arbitration_id: int, flags: int, data: bytes)
     return PACKET.pack(timestamp, arbitration_id, flags, len(data), data)
 
 
+def received(timestamp: float, arbitration_id: int, data: bytes | bytearray, flags: int = 0,
+             channel: str | None = None) -> can.Message:
+    """A received classic-CAN :class:`can.Message`, built without python-can's argument
+    checks (the bytes come from a frame that was valid when it was sent): a simulated bus
+    builds several per control cycle."""
+    m: can.Message = _new_message(can.Message)
+    m.timestamp = timestamp
+    m.arbitration_id = arbitration_id
+    m.is_extended_id = bool(flags & EXTENDED)
+    m.is_remote_frame = bool(flags & REMOTE)
+    m.is_error_frame = bool(flags & ERROR)
+    m.channel = channel
+    m.data = bytearray(data)
+    m.dlc = len(m.data)
+    m.is_fd = False
+    m.is_rx = True
+    m.bitrate_switch = False
+    m.error_state_indicator = False
+    return m
+
+
 def decode(packet: bytes, channel: str | None = None) -> can.Message:
     """A received :class:`can.Message` from a packet (raises ``CanOperationError`` on a
     packet of the wrong size)."""
     if len(packet) != SIZE:
         raise can.CanOperationError(f"loopcan: a packet of {len(packet)} bytes, not {SIZE}")
     timestamp, arb, flags, dlc, data = PACKET.unpack(packet)
-    m: can.Message = _new_message(can.Message)
-    m.timestamp = timestamp
-    m.arbitration_id = arb
-    m.is_extended_id = bool(flags & EXTENDED)
-    m.is_remote_frame = bool(flags & REMOTE)
-    m.is_error_frame = bool(flags & ERROR)
-    m.channel = channel
-    m.dlc = min(dlc, 8)
-    m.data = bytearray(data[: m.dlc])
-    m.is_fd = False
-    m.is_rx = True
-    m.bitrate_switch = False
-    m.error_state_indicator = False
-    return m
+    return received(timestamp, arb, data[: min(dlc, 8)], flags, channel)

@@ -22,18 +22,23 @@ from typing import Any
 
 import numpy as np
 
+from hardware.priority import raise_priority
 from modelctl.seams import MasterState
 
 
 class ServoThreadMaster:
     """``device`` read at ``rate_hz`` by a servo thread (see the module docstring)."""
 
-    def __init__(self, device: Any, rate_hz: float = 1000.0) -> None:
+    def __init__(self, device: Any, rate_hz: float = 1000.0,
+                 scheduling: str | None = None) -> None:
         if not rate_hz > 0:
             raise ValueError(f"servo rate {rate_hz!r} Hz must be positive")
         self.device = device
         self.period = 1.0 / rate_hz
         self.n_joints = int(device.n_joints)
+        #: the policy the servo thread asks for (hardware.priority; None: none)
+        self.policy = scheduling
+        self.scheduling = "normal"
         self._lock = threading.Lock()          # the buffer: held for a copy only
         self._device_lock = threading.Lock()   # the device: read by the servo, told by observe
         self._buffer = MasterState(-float("inf"), np.zeros(self.n_joints), 0)
@@ -60,6 +65,8 @@ class ServoThreadMaster:
             b.buttons = ms.buttons
 
     def _run(self) -> None:
+        if self.policy is not None:  # as OpenHaptics' servo thread, beside the loop's
+            self.scheduling = raise_priority("loop", self.policy)
         period = self.period
         next_t = time.monotonic()
         try:

@@ -5,6 +5,7 @@ loop's clock (:class:`modelctl.clock.SimClock` in simulation, so a session is
 deterministic and runs faster than real time):
 
 - :meth:`SimOmni.set_joints` -- six raw angles θ1 … θ6 (or three armature angles θ1 … θ3),
+  :meth:`SimOmni.set_armature` -- θ1 … θ3 as three floats (the cheap per-cycle setter),
 - :meth:`SimOmni.set_stylus` -- the stylus point P (gimbal centre), m, in the OpenHaptics
   device frame (x right, y up, z toward the user), solved by the closed-form IK of
   eq. 3.2–3.11 (``modelctl.kinematics.omni.ik_batch``);
@@ -33,6 +34,7 @@ Depends only on ``modelctl.seams`` and the pure-numpy ``modelctl.kinematics.omni
 
 from __future__ import annotations
 
+import math
 import threading
 
 import numpy as np
@@ -92,6 +94,27 @@ class SimOmni:
             target[:t.shape[0]] = t
             _, clamped = self.ranges.clamp(target, out=self._theta)
         return clamped
+
+    def set_armature(self, theta1: float, theta2: float, theta3: float) -> None:
+        """Set θ1, θ2 and the absolute θ3 (rad) as floats, keeping the gimbal: what
+        :meth:`set_joints` does with three angles, for a driver that poses the hand every
+        cycle (the scripted operator), without building arrays. The clamp is that of
+        :meth:`OmniRanges.clamp` with the same arithmetic (θ1 and θ2 into their ranges,
+        then the relative elbow θ3 − θ2 against the clamped θ2), so the pose is the same
+        bit for bit; whether it clamped is not reported."""
+        if not (math.isfinite(theta1) and math.isfinite(theta2) and math.isfinite(theta3)):
+            raise MasterInputError(
+                "simulated Omni: joints must be finite angles in rad, got "
+                f"{[float(theta1), float(theta2), float(theta3)]}")
+        r = self.ranges
+        t1 = min(max(theta1, r.waist[0]), r.waist[1])
+        t2 = min(max(theta2, r.shoulder[0]), r.shoulder[1])
+        rel = min(max(theta3 - t2, r.elbow[0]), r.elbow[1])
+        with self._lock:
+            theta = self._theta
+            theta[0] = t1
+            theta[1] = t2
+            theta[2] = t2 + rel
 
     def set_stylus(self, p: object) -> bool:
         """Put the stylus point P at ``p`` (x, y, z), m, device frame, by the IK of

@@ -168,7 +168,7 @@ def run(args: argparse.Namespace) -> int:
 
     from hardware.powercube.arm import PowerCubeArm
     from hardware.powercube.settings import read_arm_settings, toml_beside, write_signs
-    from hardware.powercube.sim import start_simulated_arm, thesis_arm_specs
+    from hardware.powercube.sim import start_lockstep_arm, thesis_arm_specs
     from modelctl.config import load_config
     from modelctl.model import RobotModel
     from modelctl.resources import ARM_URDF, shipped_urdf
@@ -193,7 +193,7 @@ def run(args: argparse.Namespace) -> int:
                                           f"{len(settings.joint_ids)}")
             specs[j - 1] = dataclasses.replace(specs[j - 1], direction=-1)
         clock = SimClock()  # simulated time: the check runs faster than real time
-        session = start_simulated_arm(config=config, specs=specs, clock=clock.now)
+        session = start_lockstep_arm(clock, config=config, specs=specs)
         arm, sleep = session.arm, clock.sleep
     else:
         arm = PowerCubeArm(config)

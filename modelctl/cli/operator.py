@@ -7,6 +7,12 @@ joints, verdict, link figures, wires cut). The scripted operator sees the arm on
 that state. Ends when the arm's session ends (exit 0 unless it halted or saw an unsafe
 command), after ``--duration``, or when a replay ends. The ``--fault-*`` options inject
 faults between the stations (tests; both directions get the delay).
+
+A station the arm's side does not hear says so in one line on stderr (where it connected,
+what Zenoh reported, what to check) and exits 1: refused (TLS, the arm's access list) for
+``--state-timeout`` s, nothing answering for ``--connect-timeout`` s, or, once the arm's
+state came, none for ``--state-timeout`` s with the arm's side gone (``--connect-timeout``
+s while it stays connected) (docs/network.md).
 """
 
 from __future__ import annotations
@@ -23,7 +29,12 @@ from modelctl.resources import ARM_URDF
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from modelctl.net.link import DEFAULT_ENDPOINT, DEFAULT_PREFIX
+    from modelctl.net.link import (
+        DEFAULT_ENDPOINT,
+        DEFAULT_PREFIX,
+        OPERATOR_CONNECT_TIMEOUT,
+        OPERATOR_STATE_TIMEOUT,
+    )
 
     p = sub.add_parser("operator", help="the operator's station of a networked session",
                        description=__doc__)
@@ -47,6 +58,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="this station's certificate in --tls (default operator)")
     p.add_argument("--key", default=DEFAULT_PREFIX, metavar="PREFIX",
                    help=f"key prefix of the messages (default {DEFAULT_PREFIX})")
+    p.add_argument("--connect-timeout", type=finite_float, default=OPERATOR_CONNECT_TIMEOUT,
+                   metavar="S", help="exit 1 if no arm's station answers and sends its state "
+                   "within S s, or one stays connected without its state for S s (default "
+                   f"{OPERATOR_CONNECT_TIMEOUT:g}: the arm's station may be started after this "
+                   "one)")
+    p.add_argument("--state-timeout", type=finite_float, default=OPERATOR_STATE_TIMEOUT,
+                   metavar="S", help="exit 1 if refused (TLS, the arm's access list) for S s, "
+                   "or if the arm's state stops and its side is gone for S s (default "
+                   f"{OPERATOR_STATE_TIMEOUT:g})")
     f = p.add_argument_group("fault injection between the stations (tests)")
     f.add_argument("--fault-delay", type=finite_float, default=0.0, metavar="MS",
                    help="fixed delay of every message, both directions")
@@ -121,24 +141,30 @@ def open_operator_master(spec: str, clock: Any, urdf: Path | None, scene: Path |
 
 def run(args: argparse.Namespace) -> int:
     from modelctl.clock import RealClock
-    from modelctl.net.link import LinkOptions, TlsFiles, native_output_to_stderr, parse_endpoint
+    from modelctl.net.link import LinkOptions, TlsFiles, capture_zenoh_log, parse_endpoint
     from modelctl.net.publisher import OperatorStation
 
     if not 0 < args.rate <= 5000:
         raise InputError(f"--rate {args.rate:g} must be in (0, 5000] readings per second")
     if args.duration is not None and args.duration <= 0:
         raise InputError("--duration must be a positive number of seconds")
+    for name in ("connect_timeout", "state_timeout"):
+        if not 0 < getattr(args, name) < 1e6:
+            raise InputError(f"--{name.replace('_', '-')} {getattr(args, name):g} must be a "
+                             "positive number of seconds")
     plan = fault_plan(args)
     tls = TlsFiles.in_dir(args.tls, args.identity) if args.tls is not None else None
     link = LinkOptions(parse_endpoint(args.connect, "--connect"), listen=False, tls=tls,
                        prefix=args.key)
     clock = RealClock()
     master, task = open_operator_master(args.master, clock, args.urdf, args.scene, args.seed)
-    native_output_to_stderr()          # Zenoh logs on descriptor 1: keep stdout the result's
+    log = capture_zenoh_log()          # Zenoh logs on descriptor 1: keep stdout the result's
     progress = None if args.quiet or args.json else _Progress()
     try:
         station = OperatorStation(master, link, clock=clock, task=task, rate_hz=args.rate,
-                                  faults=plan, on_state=progress)
+                                  faults=plan, on_state=progress,
+                                  connect_timeout=args.connect_timeout,
+                                  state_timeout=args.state_timeout, log=log)
         try:
             why = station.run(args.duration)
         finally:
@@ -147,6 +173,7 @@ def run(args: argparse.Namespace) -> int:
         master.close()
         if progress is not None:
             progress.end()
+        log.stop()                     # Zenoh's last lines before this command's own
     out = station.summary()
     out["stopped"] = why
     if args.json:
@@ -161,6 +188,9 @@ def run(args: argparse.Namespace) -> int:
                   f"commands {end.get('unsafe_commands')}"
                   + (f", halted: {halt['message']}" if halt else ""))
     end = out["arm_end"]
+    if station.problem is not None:
+        print(f"modelctl operator: {station.problem}", file=sys.stderr)
+        return 1
     if end is not None and (end.get("halt") or end.get("unsafe_commands")):
         return 1
     return 0

@@ -20,7 +20,7 @@ import argparse
 import contextlib
 import math
 import sys
-import time
+import threading
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -56,7 +56,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "600 s for the scripted operator)")
     p.add_argument("--seed", type=int, default=0, help="the scripted operator's seed")
     p.add_argument("--realtime", action="store_true",
-                   help="pace a simulated session at wall-clock speed")
+                   help="run a simulated session on the real clock: the simulated arm and the "
+                   "bus monitor in their own processes, the master sampled at 1 kHz")
+    p.add_argument("--scheduling", choices=("fifo", "nice", "normal"), default=None,
+                   help="on the real clock, the priority of the loop, the simulated arm and "
+                   "the monitor: SCHED_FIFO, else lower nice values (fifo), lower nice "
+                   "values only (nice), or none (normal); default: [loop] scheduling, fifo")
     p.add_argument("--runs", type=Path, default=Path("runs"), metavar="DIR",
                    help="folder of the run folders (default: runs)")
     p.add_argument("--no-log", action="store_true", help="write no run folder")
@@ -142,7 +147,7 @@ def _options(args: argparse.Namespace) -> SessionOptions:
                           listen=listen, net=net, arm=args.arm, scene=args.scene,
                           no_scene=args.no_scene, qp=args.qp,
                           solver=args.solver, rate_hz=args.rate, duration=duration,
-                          seed=args.seed, realtime=args.realtime,
+                          seed=args.seed, realtime=args.realtime, scheduling=args.scheduling,
                           run_dir=None if args.no_log else args.runs)
 
 
@@ -153,24 +158,46 @@ def raise_bad(message: str) -> None:
 
 
 class Progress:
-    """A live line on stderr: time, wires cut, cycles, held/rejected commands."""
+    """A live line on stderr: time, wires cut, cycles, held/rejected commands.
 
-    def __init__(self, stream: Any = sys.stderr, every: float = 0.25) -> None:
+    A watcher of the loop that costs the loop nothing: the first call starts a thread that
+    formats and writes the line every ``every`` s from the loop's counters, so a slow or
+    blocked terminal can never delay a cycle."""
+
+    def __init__(self, stream: Any = sys.stderr, every: float = 0.25,
+                 scheduling: str | None = None) -> None:
         self.stream = stream
+        #: on the real clock the thread runs at the loop's priority: it takes the
+        #: interpreter lock the loop needs, and must not be preempted while it holds it
+        self.scheduling = scheduling
         self.tty = bool(getattr(stream, "isatty", lambda: False)())
         # a terminal gets a line rewritten in place; a log file a line every few seconds
         self.every = every if self.tty else 5.0
-        self._next = 0.0
         self.shown = False
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
 
     def __call__(self, loop: TeleopLoop) -> None:
-        now = time.perf_counter()
-        if now < self._next:
-            return
-        self._next = now + self.every
-        self.stream.write(("\r" if self.tty else "") + self.line(loop)
-                          + ("" if self.tty else "\n"))
-        self.stream.flush()
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._run, args=(loop,), daemon=True,
+                                            name="progress-line")
+            self._thread.start()
+
+    def _run(self, loop: TeleopLoop) -> None:
+        if self.scheduling is not None:
+            from hardware.priority import raise_priority
+
+            raise_priority("loop", self.scheduling)
+        while not self._stop.wait(self.every):
+            self._write(loop)
+
+    def _write(self, loop: TeleopLoop) -> None:
+        try:
+            self.stream.write(("\r" if self.tty else "") + self.line(loop)
+                              + ("" if self.tty else "\n"))
+            self.stream.flush()
+        except (OSError, ValueError, RuntimeError):
+            return  # a closed stream, or counters read mid-update: the next line will do
         self.shown = True
 
     @staticmethod
@@ -185,6 +212,9 @@ class Progress:
                 f"held {held:5d}  {loop.status:<24}")
 
     def end(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
         if self.shown and self.tty:
             self.stream.write("\n")
             self.stream.flush()
@@ -307,7 +337,9 @@ def run(args: argparse.Namespace) -> int:
             finish = FinishWatch()
             watchers.append(finish)
         if not args.quiet and not args.json:
-            progress = Progress()
+            realtime = bool(getattr(session.clock, "realtime", False))
+            progress = Progress(scheduling=session.loop.p.settings.scheduling
+                                if realtime else None)
             watchers.append(progress)
         if watchers:
             loop = session.loop

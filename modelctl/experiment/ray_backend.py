@@ -14,11 +14,13 @@ statistics are switched off (``RAY_USAGE_STATS_ENABLED=0``) unless the user set 
 
 from __future__ import annotations
 
+import contextlib
 import os
 from collections.abc import Callable, Sequence
 from typing import Any
 
 from modelctl.errors import InputError
+from modelctl.experiment.failure import failed_elsewhere
 from modelctl.experiment.simulate import TrialResult, TrialSpec, run_trial
 
 INSTALL_HINT = "install the optional extra: pip install 'modelctl[ray]'"
@@ -35,7 +37,8 @@ def import_ray() -> Any:
 
 def run_on_ray(specs: Sequence[TrialSpec], address: str,
                callback: Callable[[TrialResult], None], workers: int = 1) -> list[TrialResult]:
-    """Run every spec as a Ray task; results in the order they finish."""
+    """Run every spec as a Ray task; results in the order they finish, each handed to
+    ``callback`` as it arrives. On an error or Ctrl-C the unfinished tasks are cancelled."""
     ray = import_ray()
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     started = False
@@ -57,20 +60,24 @@ def run_on_ray(specs: Sequence[TrialSpec], address: str,
         task = ray.remote(num_cpus=1, max_retries=0)(run_trial)
         pending = {task.remote(spec): spec for spec in specs}
         results: list[TrialResult] = []
-        while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1)
-            for ref in ready:
-                spec = pending.pop(ref)
-                try:
-                    result = ray.get(ref)
-                except Exception as exc:
-                    from modelctl.experiment.runner import TrialFailedError
-
-                    text = str(exc).strip().splitlines()
-                    raise TrialFailedError(f"trial {spec.name} failed on Ray: "
-                                      f"{text[-1] if text else type(exc).__name__}") from None
-                results.append(result)
-                callback(result)
+        try:
+            while pending:
+                ready, _ = ray.wait(list(pending), num_returns=1)
+                for ref in ready:
+                    spec = pending.pop(ref)
+                    try:
+                        result = ray.get(ref)
+                    except Exception as exc:
+                        raise failed_elsewhere(spec, "on Ray", exc) from None
+                    results.append(result)
+                    callback(result)
+        except BaseException:
+            # an error or Ctrl-C: the finished trials are kept (journal); on a cluster that
+            # outlives this process the others would run on for nothing
+            for ref in pending:
+                with contextlib.suppress(Exception):
+                    ray.cancel(ref, force=True)
+            raise
         return results
     finally:
         if started:

@@ -31,6 +31,9 @@ from modelctl.operator.skill import OperatorSkill
 #: a halted simulated trial is run again this many times with the same seed (a halt that
 #: does not repeat was the loaded machine's, e.g. a reply waiting for the interpreter)
 HALT_RETRIES = 1
+#: the loop's halt cause for Ctrl-C (``modelctl.loop.halt.Halt``): not a result of the
+#: trial but the user stopping the study, so :func:`run_trial` raises KeyboardInterrupt
+INTERRUPTED = "interrupted"
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,11 @@ class TrialSpec:
         point = f"g{self.point} " if self.point else ""
         return f"{point}{self.participant} {self.strategy} (trial {self.order})"
 
+    @property
+    def key(self) -> tuple[int, int, int]:
+        """(grid point, participant, order): unique in a study, the order of its rows."""
+        return (self.point, self.k, self.order)
+
 
 @dataclass(frozen=True)
 class TrialResult:
@@ -75,7 +83,7 @@ class TrialResult:
 
     @property
     def key(self) -> tuple[int, int, int]:
-        return (self.spec.point, self.spec.k, self.spec.order)
+        return self.spec.key
 
 
 def plan_study(participants: int, strategies: tuple[str, ...], seed: int,
@@ -104,7 +112,9 @@ def plan_study(participants: int, strategies: tuple[str, ...], seed: int,
 
 
 def run_trial(spec: TrialSpec) -> TrialResult:
-    """Run one simulated trial (again, up to HALT_RETRIES times, if it halts)."""
+    """Run one simulated trial (again, up to HALT_RETRIES times, if it halts). Ctrl-C during
+    the trial (the loop halts with cause :data:`INTERRUPTED`) raises KeyboardInterrupt: the
+    trial has no result, and the study stops rather than running it again."""
     result = _run_once(spec)
     runs = 1
     while result.halt is not None and runs <= HALT_RETRIES:
@@ -140,18 +150,22 @@ def _run_once(spec: TrialSpec) -> TrialResult:
                                    strategy=spec.strategy, order=spec.order,
                                    finished_at=finish.finished_at, seed=spec.seed,
                                    notes="simulated")
-    except HaltedTrialError:
+    except HaltedTrialError as exc:
+        if exc.cause == INTERRUPTED:
+            raise KeyboardInterrupt from None
         return TrialResult(spec, None, dict(summary["halt"]), wall, 1, summary.get("end"),
                            folder, {"summary": fingerprint(summary)})
     return TrialResult(spec, trial, None, wall, 1, summary.get("end"), folder,
                        {"summary": fingerprint(summary)})
 
 
-#: summary keys that measure the machine (wall clock), not the simulated trial
-_WALL_KEYS = ("wall_s", "cycle_compute_us", "period_jitter_us", "deadline_misses")
+#: summary keys that measure the machine (wall clock), not the simulated trial; so does
+#: every key ending in ``_us`` (the loop's timing figures, microseconds of wall time)
+_WALL_KEYS = ("wall_s", "start_s", "deadline_misses", "scheduling")
 
 
 def fingerprint(summary: dict[str, Any]) -> dict[str, Any]:
     """The parts of a session summary that depend only on the trial (simulated time, the
     task, verdicts, distances): equal for equal specs wherever the trial ran."""
-    return {k: v for k, v in summary.items() if k not in _WALL_KEYS}
+    return {k: v for k, v in summary.items()
+            if k not in _WALL_KEYS and not k.endswith("_us")}

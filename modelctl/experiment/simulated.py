@@ -11,7 +11,9 @@
 
 Rows are sorted by (participant, order). A trial halted twice (:data:`HALT_RETRIES`) is
 left out and named on stderr; the statistics treat it as a missing trial. Every output
-path is checked before the first trial runs, and each file is written atomically.
+path is checked before the first trial runs, and each file is written atomically. The
+finished trials are kept in a journal as they end (:mod:`modelctl.experiment.journal`),
+so an interrupted study resumes.
 """
 
 from __future__ import annotations
@@ -60,21 +62,23 @@ def output_paths(out: Path, points: list[GridPoint]) -> tuple[list[Path], Path |
     return files, out.with_name(f"{out.stem}-grid{suffix}")
 
 
-def check_outputs(paths: list[Path]) -> None:
+def check_outputs(paths: list[Path], existing_ok: bool = False) -> None:
+    """Every output a .csv file in an existing folder, and none there yet (unless
+    ``existing_ok``: a resumed study whose last run was stopped while writing them)."""
     for path in paths:
         if path.suffix.lower() != ".csv":
             raise InputError(f"--out {path}: a study file is a .csv file")
         if not path.parent.is_dir():
             raise InputError(f"the folder of {path} does not exist: create it first")
-        if path.exists():
+        if path.exists() and not existing_ok:
             raise InputError(f"{path} exists: a simulated study writes a new file; give "
                              "another --out or remove it")
 
 
 def plan(participants: int, strategies: tuple[str, ...], seed: int, points: list[GridPoint],
-         duration: float, out: Path, **kwargs: object) -> tuple[list[TrialSpec], list[Path],
-                                                                 Path | None]:
-    """Check the arguments and outputs; the specs of every trial."""
+         duration: float, out: Path, existing_ok: bool = False,
+         **kwargs: object) -> tuple[list[TrialSpec], list[Path], Path | None]:
+    """Check the arguments and outputs (:func:`check_outputs`); the specs of every trial."""
     if participants < 1:
         raise InputError("--participants must be at least 1")
     if not strategies:
@@ -84,7 +88,7 @@ def plan(participants: int, strategies: tuple[str, ...], seed: int, points: list
     if not (math.isfinite(duration) and duration > 0):
         raise InputError("--duration must be a positive number of seconds")
     files, index = output_paths(out, points)
-    check_outputs(files + ([index] if index else []))
+    check_outputs(files + ([index] if index else []), existing_ok)
     specs = plan_study(participants, strategies, seed, points, duration, **kwargs)  # type: ignore[arg-type]
     return specs, files, index
 

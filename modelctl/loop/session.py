@@ -83,6 +83,8 @@ class SessionOptions:
     #: run on the real clock: the simulated arm and the bus monitor in their own
     #: processes, a simulated master sampled by a 1 kHz servo thread
     realtime: bool = False
+    #: scheduling on the real clock: nice, fifo, normal (None: ``[loop] scheduling``)
+    scheduling: str | None = None
     run_dir: Path | None = Path("runs")
     run_name: str | None = None
     skill: OperatorSkill | None = None
@@ -159,6 +161,8 @@ def build_session(opts: SessionOptions) -> Session:
     settings = LoopSettings.from_table(teleop.loop or None, teleop.path)
     if opts.rate_hz is not None:
         settings = dataclasses.replace(settings, rate_hz=opts.rate_hz)
+    if opts.scheduling is not None:
+        settings = dataclasses.replace(settings, scheduling=opts.scheduling)
     where = teleop.where
 
     # the scene and its stations (also obstacles of the guard)
@@ -228,10 +232,13 @@ def build_session(opts: SessionOptions) -> Session:
             master = open_master(opts.master, clock=clock,
                                  extra_kinds={"zenoh": _zenoh_kind(opts)})
             closers.append(master.close)
+        callback_priority = getattr(master, "callback_priority", None)
+        if not simulated and callback_priority is not None:
+            callback_priority.policy = settings.scheduling
         if not simulated and kind in SERVO_MASTERS:
             # on the real clock a simulated device is sampled as OpenHaptics samples the
             # Omni: by a 1 kHz servo thread beside the loop
-            master = ServoThreadMaster(master)
+            master = ServoThreadMaster(master, scheduling=settings.scheduling)
             closers.append(master.close)
         sim = None
         arm_process = None
@@ -252,7 +259,8 @@ def build_session(opts: SessionOptions) -> Session:
                                          else None, obstacles=scene.obstacles,
                                          joint_map=joint_map)
             else:
-                arm_process = start_arm_process(specs, latency=opts.sim_latency)
+                arm_process = start_arm_process(specs, latency=opts.sim_latency,
+                                                scheduling=settings.scheduling)
                 closers.append(arm_process.close)
                 monitor_bus = arm_process.bus_config()
                 arm = PowerCubeArm(dataclasses.replace(arm_config, init=monitor_bus))
@@ -267,7 +275,8 @@ def build_session(opts: SessionOptions) -> Session:
                 obstacles=tuple((b.name, b.pose.tolist(), b.size.tolist())
                                 for b in scene.obstacles),
                 signs=tuple(joint_map.signs), offsets=tuple(joint_map.offsets),
-                report_file=str(run_dir / "monitor.json") if run_dir is not None else None))
+                report_file=str(run_dir / "monitor.json") if run_dir is not None else None,
+                scheduling=settings.scheduling))
             closers.append(monitor.close)
         if not simulated:
             arm.start()

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from hardware.priority import POLICIES
 from modelctl.config import _Table
 from modelctl.errors import ConfigError
 
@@ -21,6 +22,10 @@ class LoopSettings:
     ``deadline_misses``: consecutive missed deadlines (real time only) that halt the arm.
     ``blend_time``: after start-up the first commands blend in from the measured position
     over this time, s.
+    ``scheduling``: on the real clock, the priority the loop, the simulated modules' wire
+    and the bus monitor ask for: ``"fifo"`` (the real-time FIFO policy, else lower nice
+    values; the default), ``"nice"`` (lower nice values) or ``"normal"``
+    (:mod:`hardware.priority`); the summary says what was granted.
     """
 
     rate_hz: float = 100.0
@@ -30,6 +35,7 @@ class LoopSettings:
     blend_time: float = 1.0
     #: time after the task is finished (or the operator is done) before the session ends, s
     settle_time: float = 1.0
+    scheduling: str = "fifo"
 
     @property
     def period(self) -> float:
@@ -46,7 +52,8 @@ class LoopSettings:
                   tracking_error=t.number_or("tracking_error", 0.15, positive=True),
                   deadline_misses=t.integer_or("deadline_misses", 5, minimum=1),
                   blend_time=t.number_or("blend_time", 1.0, minimum=0.0),
-                  settle_time=t.number_or("settle_time", 1.0, minimum=0.0))
+                  settle_time=t.number_or("settle_time", 1.0, minimum=0.0),
+                  scheduling=t.choice_or("scheduling", "fifo", POLICIES))
         t.done()
         if out.rate_hz > 2000:
             raise ConfigError(f"{where}: [loop] rate_hz = {out.rate_hz} is above 2000 Hz; "

@@ -28,11 +28,13 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from hardware.priority import raise_priority
+from modelctl.kinematics.points import FramePoints
 from modelctl.loop.halt import Halt
 from modelctl.loop.runlog import RunLog
 from modelctl.loop.settings import LoopSettings
 from modelctl.loop.timing import CycleTiming
-from modelctl.model import RobotModel, forward, frame_position
+from modelctl.model import RobotModel
 from modelctl.safety.guard import SafetyGuard
 from modelctl.safety.verdict import Status
 from modelctl.scene.contact import ContactCheck
@@ -95,8 +97,8 @@ class TeleopLoop:
         m = parts.model
         nv = m.nv
         self.nv = nv
-        self.ws = m.workspace()
         self.tip_id = m.frame_id(parts.tip_frame)
+        self._tip_points = FramePoints(m, (self.tip_id,))
         self.q_sent = np.zeros(nv)
         self.q_meas = np.zeros(nv)
         self.q_start = np.zeros(nv)
@@ -135,9 +137,13 @@ class TeleopLoop:
         self.master_joints = np.zeros(self._master_n)
         self.buttons = 0
         self.status = RELEASED
+        #: wall time of the cycles, s; of the start-up and warm-up before them, s
         self.wall_s = 0.0
+        self.start_s = 0.0
         self._compute_s = 0.0
         self._critical_s = 0.0
+        #: the loop thread's scheduling on the real clock (hardware.priority)
+        self.scheduling = "simulated time"
 
     # -- life cycle ---------------------------------------------------------------------
     def run(self, duration: float | None = None) -> dict[str, Any]:
@@ -150,11 +156,13 @@ class TeleopLoop:
         try:
             try:
                 self._start()
+                self.start_s = time.perf_counter() - wall0
+                wall0 += self.start_s
                 self._cycles(duration)
             except Halt as h:
                 self._halt(h)
             except DeviceError as exc:
-                self._halt(Halt("driver", f"arm: {exc}"))
+                self._halt(self._monitor_reason() or Halt("driver", f"arm: {exc}"))
             except KeyboardInterrupt:
                 self._halt(Halt("interrupted", "interrupted (Ctrl-C): the arm was halted"))
             except Exception as exc:
@@ -185,6 +193,7 @@ class TeleopLoop:
         if p.contact is not None and p.task is not None:
             p.contact.touching(q, p.task.standing)
         if bool(getattr(p.clock, "realtime", False)):
+            self.scheduling = raise_priority("loop", p.settings.scheduling)
             gc.collect()
             gc.freeze()
         self.t0 = p.clock.now()
@@ -195,6 +204,24 @@ class TeleopLoop:
         if finish is not None:
             with contextlib.suppress(Exception):
                 finish()
+
+    def _monitor_reason(self, wait: float = 0.2) -> Halt | None:
+        """After the driver stopped on the bus (another node halted the modules): the bus
+        monitor's report, if it sent one within ``wait`` s (it halts first, then reports)."""
+        mon = self.p.monitor
+        if mon is None:
+            return None
+        end = time.monotonic() + (wait if getattr(mon, "finish", None) is not None else 0.0)
+        while True:
+            with contextlib.suppress(DeviceError):
+                mon.poll()
+            if mon.unsafe_commands:
+                reason = mon.violations[0].reason if mon.violations else "?"
+                return Halt("monitor", f"the bus monitor saw an unsafe command and halted the "
+                            f"arm on the bus: {reason}")
+            if time.monotonic() >= end:
+                return None
+            time.sleep(0.005)
 
     def _check_monitor(self) -> None:
         """The monitor's reports since the last cycle; a violation or a monitor that went
@@ -352,9 +379,7 @@ class TeleopLoop:
             self._log_row(t, strat, smooth, verdict)
 
     def _tip(self) -> None:
-        m = self.p.model
-        forward(m, self.ws, self.q_meas)
-        self.tip[:] = frame_position(m, self.ws, self.tip_id)
+        self.tip[:] = self._tip_points.evaluate(self.q_meas)[0]
 
     def _task(self, t: float, cut: bool) -> None:
         p = self.p
@@ -438,6 +463,7 @@ class TeleopLoop:
             "cycles": self.cycles,
             "duration_s": round(self.t, 6),
             "wall_s": round(self.wall_s, 3),
+            "start_s": round(self.start_s, 3),
             "wires_cut": task["wires_cut"],
             "wrong_wires_cut": task["wrong_wires_cut"],
             "stations_lost": task["stations_lost"],
@@ -460,6 +486,7 @@ class TeleopLoop:
             "period_jitter_us": timing["period_jitter_us"],
             "deadline_misses": timing["deadline_misses"],
             "rate_hz": p.settings.rate_hz,
+            "scheduling": self.scheduling,
             "end": self.end_reason,
             "halt": None if self.halt is None else {"cause": self.halt.cause,
                                                    "message": self.halt.message},

@@ -43,6 +43,7 @@ from pathlib import Path
 from typing import Any
 
 from modelctl.errors import ModelctlError
+from modelctl.monitor.monitor import Violation
 from modelctl.seams import DeviceError
 
 #: how long the parent waits for the monitor to build its model and say ready, s
@@ -72,23 +73,12 @@ class MonitorConfig:
     silence_timeout: float = 0.1
     #: where the monitor writes its final summary (JSON) if the loop dies; None: nowhere
     report_file: str | None = None
+    #: the scheduling policy it asks for (hardware.priority, role "monitor"; None: none)
+    scheduling: str | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
 
 # -- the parent's side -------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class ReportedViolation:
-    """A violation the monitor's process reported (like ``monitor.Violation``)."""
-
-    time: float
-    reason: str
-    configuration: tuple[float, ...]
-
-    def as_dict(self) -> dict[str, object]:
-        return {"time": self.time, "reason": self.reason,
-                "configuration": list(self.configuration)}
 
 
 class MonitorProcess:
@@ -104,7 +94,7 @@ class MonitorProcess:
     def __init__(self, config: MonitorConfig, start_timeout: float = START_TIMEOUT) -> None:
         self.config = config
         self.unsafe_commands = 0
-        self.violations: list[ReportedViolation] = []
+        self.violations: list[Violation] = []
         self.silences: list[str] = []
         self.commands_judged = 0
         self.min_table_clearance = math.inf
@@ -162,8 +152,8 @@ class MonitorProcess:
     def _take(self, kind: str, value: Any) -> None:
         if kind == "violation":
             self.unsafe_commands += 1
-            self.violations.append(ReportedViolation(float(value["time"]), str(value["reason"]),
-                                                     tuple(value["configuration"])))
+            self.violations.append(Violation(float(value["time"]), str(value["reason"]),
+                                             tuple(value["configuration"])))
         elif kind == "silence":
             self.silences.append(str(value))
         elif kind == "summary":
@@ -324,6 +314,10 @@ def serve(config: MonitorConfig, commands: Any, report: _Report) -> int:
     from hardware.powercube import protocol as p
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the control loop's to handle
+    if config.scheduling is not None:
+        from hardware.priority import raise_priority
+
+        raise_priority("monitor", config.scheduling)
     try:
         monitor, bus = _build(config)
     except (ModelctlError, OSError, ValueError) as exc:

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from hardware.masters.omni_ranges import HOME
+from hardware.priority import ThreadPriority
 from modelctl.loop.halt import Halt
 from modelctl.net.clock_sync import ClockSync, DelayStats
 from modelctl.net.link import LinkOptions, open_session
@@ -79,12 +80,16 @@ class ZenohMaster:
         self.used_seq = -1
         self.used_t_send = math.nan
         self.used_t_recv = math.nan
+        #: raises the priority of Zenoh's callback threads to the loop's (the session sets
+        #: its policy on the real clock: they take the interpreter lock the loop needs)
+        self.callback_priority = ThreadPriority("loop", None)
         self._own_session = session is None
         self.session = session if session is not None else open_session(link)
         self._sub = self.session.declare_subscriber(link.key("master"), self._on_sample)
 
     # -- the subscriber (a Zenoh thread) -------------------------------------------------
     def _on_sample(self, sample: Any) -> None:
+        self.callback_priority()
         t2 = self.clock.now()
         self.received += 1
         try:

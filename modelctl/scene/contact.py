@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import coal
 import numpy as np
-import pinocchio as pin
 
 from modelctl.kinematics.chain import Chain
 from modelctl.model import RobotModel
@@ -36,7 +35,6 @@ class ContactCheck:
                  tolerance: float = 0.0) -> None:
         self.model = model
         self.ws = model.workspace()
-        self.tolerance = tolerance
         geo = model.geometry
         self._arm = [k for k, o in enumerate(geo.geometryObjects) if o.parentJoint > 0]
         # each object's bounding sphere, its centre in the frame of the object's joint
@@ -84,6 +82,9 @@ class ContactCheck:
                  if n_arm and n_st else np.zeros(0))
         self._pairs = kernels.pack_pairs(pi, pk, limit)
         self._H = np.zeros((model.pin.njoints, 12))
+        geo_objects = model.geometry.geometryObjects
+        self._obj_R = [np.array(geo_objects[k].placement.rotation) for k in self._arm]
+        self._obj_t = [np.array(geo_objects[k].placement.translation) for k in self._arm]
         self._world = np.zeros((len(local), 3))
         self._diffs = np.zeros((len(pi), 3))
         self._gaps = np.zeros(len(pi))
@@ -102,18 +103,17 @@ class ContactCheck:
         if not (self._gaps <= 0.0).any():
             return hits
         near = (self._gaps <= 0.0).reshape(len(self._arm), len(self._stations))
-        m, ws = self.model, self.ws
-        pin.forwardKinematics(m.pin, ws.data, m.to_pinocchio(q, ws.q_pin))
-        pin.updateGeometryPlacements(m.pin, ws.data, m.geometry, ws.geometry_data)
-        oMg = ws.geometry_data.oMg
-        geo = m.geometry.geometryObjects
+        H = self._H
+        geo = self.model.geometry.geometryObjects
         for s in np.flatnonzero(near.any(axis=0)):
             if not active[s]:
                 continue
             for row in np.flatnonzero(near[:, s]):
                 k = self._arm[row]
-                M = oMg[k]
-                tf = coal.Transform3s(M.rotation, M.translation)
+                # the object's placement: its joint's (from the compiled FK) ∘ its own
+                Hj = H[self._arm_joint[row]]
+                R = Hj[:9].reshape(3, 3)
+                tf = coal.Transform3s(R @ self._obj_R[row], R @ self._obj_t[row] + Hj[9:12])
                 if any(self._collide(geo[k].geometry, tf, box, btf)
                        for box, btf in self._boxes[s]):
                     hits.append(int(s))

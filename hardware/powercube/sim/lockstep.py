@@ -25,11 +25,11 @@ from typing import Any, Protocol
 
 import can
 
+from hardware.loopcan.frames import ERROR, flags_of, received
+
 from .controls import NodeControls
 from .module import ModuleSpec
 from .node import SimNode
-
-_new_message = object.__new__
 
 
 class SimulationTime(Protocol):
@@ -38,27 +38,6 @@ class SimulationTime(Protocol):
     def now(self) -> float: ...
 
     def sleep_until(self, t: float) -> None: ...
-
-
-def _message(t: float, arbitration_id: int, data: bytes | bytearray, *,
-             is_error_frame: bool = False, is_extended_id: bool = False,
-             is_remote_frame: bool = False) -> can.Message:
-    """A received frame, built without python-can's argument checks (the bytes come from a
-    frame that was already valid, or from the node)."""
-    m: can.Message = _new_message(can.Message)
-    m.timestamp = t
-    m.arbitration_id = arbitration_id
-    m.is_extended_id = is_extended_id
-    m.is_remote_frame = is_remote_frame
-    m.is_error_frame = is_error_frame
-    m.channel = None
-    m.data = bytearray(data)
-    m.dlc = len(m.data)
-    m.is_fd = False
-    m.is_rx = True
-    m.bitrate_switch = False
-    m.error_state_indicator = False
-    return m
 
 
 class LockstepWire(NodeControls):
@@ -102,8 +81,7 @@ class LockstepWire(NodeControls):
         self._deliver_due(t)
         self.frames += 1
         data = msg.data
-        frame = _message(t, msg.arbitration_id, data, is_error_frame=msg.is_error_frame,
-                         is_extended_id=msg.is_extended_id, is_remote_frame=msg.is_remote_frame)
+        frame = received(t, msg.arbitration_id, data, flags_of(msg), self.channel)
         for h in self._handles:
             if h is not sender:
                 h.queue.append(frame)
@@ -115,7 +93,8 @@ class LockstepWire(NodeControls):
         node = self.node
         while (out := node.pop_due(t)) is not None:
             self.frames += 1
-            frame = _message(t, out.arbitration_id, out.data, is_error_frame=out.is_error_frame)
+            frame = received(t, out.arbitration_id, out.data, ERROR if out.is_error_frame else 0,
+                             self.channel)
             for h in self._handles:
                 h.queue.append(frame)
 

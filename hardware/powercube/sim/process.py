@@ -33,6 +33,7 @@ from collections.abc import Sequence
 from dataclasses import asdict
 from typing import Any
 
+from ...priority import raise_priority
 from ..errors import PowerCubeError
 from .module import ModuleSpec
 from .node import SimNode
@@ -75,6 +76,8 @@ def serve(config: dict[str, Any], commands: Any, report: Any) -> None:
     from hardware.loopcan import Wire
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the control loop's to handle
+    if config.get("scheduling"):
+        raise_priority("wire", config["scheduling"])
     node = SimNode([ModuleSpec(**s) for s in config["specs"]], time.monotonic(),
                    latency=float(config["latency"]))
     try:
@@ -153,13 +156,15 @@ class ArmProcess:
 
 def start_arm_process(specs: Sequence[ModuleSpec], *, channel: str | None = None,
                       bitrate: int = 1_000_000, latency: float = DEFAULT_LATENCY,
-                      start_timeout: float = 30.0) -> ArmProcess:
+                      scheduling: str | None = None, start_timeout: float = 30.0
+                      ) -> ArmProcess:
     """Start the simulated arm's process on a fresh loopcan channel (or ``channel``) and
-    wait until its wire listens."""
+    wait until its wire listens; ``scheduling``: the policy it asks for
+    (:mod:`hardware.priority`, role ``wire``; None: none)."""
     if channel is None:
         channel = f"modelctl-arm-{os.getpid()}-{next(_counter)}"
     config = {"channel": channel, "specs": [asdict(s) for s in specs], "bitrate": bitrate,
-              "latency": latency}
+              "latency": latency, "scheduling": scheduling}
     proc = subprocess.Popen([sys.executable, "-m", __name__], stdin=subprocess.PIPE,
                             stdout=subprocess.PIPE, text=True, bufsize=1)
     assert proc.stdin is not None and proc.stdout is not None
