@@ -79,6 +79,32 @@ class LoopCanBus(can.BusABC):
                                         "(its process ended)")
         return frames.decode(packet, self._channel), False
 
+    def recv_all(self, timeout: float | None) -> list[can.Message]:
+        """Every frame already waiting (after waiting up to ``timeout`` s for the first), in
+        one call: a listener that must keep up with a busy bus (the bus monitor) saves a
+        wait per frame. Receive filters are not applied."""
+        first, _ = self._recv_internal(timeout)
+        if first is None:
+            return []
+        out = [first]
+        sock = self._sock
+        sock.setblocking(False)
+        try:
+            while True:
+                try:
+                    packet = sock.recv(64)
+                except (BlockingIOError, InterruptedError):
+                    break
+                except OSError as exc:
+                    raise can.CanOperationError(f"loopcan channel {self._channel!r}: "
+                                                f"receiving failed ({exc})") from None
+                if not packet:
+                    break  # closed: the next recv reports it
+                out.append(frames.decode(packet, self._channel))
+        finally:
+            sock.setblocking(True)
+        return out
+
     def shutdown(self) -> None:
         if self._open:
             self._open = False

@@ -80,14 +80,17 @@ def frame_bits(arbitration_id: int, data: bytes, flags: int) -> int:
 class Wire:
     """One CAN wire on the loopcan channel ``channel`` (see the module docstring).
 
-    ``nodes`` run inside this process; ``bitrate`` in bit/s. :meth:`serve` runs the wire
+    ``nodes`` run inside this process; ``bitrate`` in bit/s, or None for an ideal wire that
+    takes no time (a benchmark's: what a listener can take when frames come faster than any
+    bus carries them). :meth:`serve` runs the wire
     in the calling thread until :meth:`stop` (or ``until`` returns True); :meth:`start`
     runs it in a daemon thread.
     """
 
-    def __init__(self, channel: str, bitrate: int = 1_000_000, *,
+    def __init__(self, channel: str, bitrate: int | None = 1_000_000, *,
                  nodes: Sequence[LocalNode] = (), backlog: int = 16) -> None:
-        if not (isinstance(bitrate, int) and 10_000 <= bitrate <= 1_000_000):
+        if bitrate is not None and not (isinstance(bitrate, int)
+                                        and 10_000 <= bitrate <= 1_000_000):
             raise ValueError(f"bit rate {bitrate!r} bit/s: give 10,000 … 1,000,000")
         self.channel = channel
         self.bitrate = bitrate
@@ -269,7 +272,7 @@ class Wire:
             bits = frame_bits(winner.arbitration_id, winner.data, winner.flags)
             self.bits += bits
             self._in_flight = winner
-            self._busy_until = start + bits / self.bitrate
+            self._busy_until = start + (bits / self.bitrate if self.bitrate else 0.0)
 
     def _deliver(self, f: _Waiting, t: float) -> None:
         self.frames += 1
@@ -286,3 +289,4 @@ class Wire:
         for n in self.nodes:
             if n is not f.source:
                 n.on_frame(f.arbitration_id, f.data, f.flags, t)
+

@@ -107,9 +107,16 @@ class SimOmni:
                 "simulated Omni: joints must be finite angles in rad, got "
                 f"{[float(theta1), float(theta2), float(theta3)]}")
         r = self.ranges
-        t1 = min(max(theta1, r.waist[0]), r.waist[1])
-        t2 = min(max(theta2, r.shoulder[0]), r.shoulder[1])
-        rel = min(max(theta3 - t2, r.elbow[0]), r.elbow[1])
+        # min(max(x, lo), hi), spelt out: max(x, lo) is lo only if lo > x, min(m, hi) is
+        # hi only if hi < m (as the builtins decide)
+        (lo1, hi1), (lo2, hi2), (lo3, hi3) = r.waist, r.shoulder, r.elbow
+        t1 = lo1 if lo1 > theta1 else theta1
+        t1 = hi1 if hi1 < t1 else t1
+        t2 = lo2 if lo2 > theta2 else theta2
+        t2 = hi2 if hi2 < t2 else t2
+        rel = theta3 - t2
+        rel = lo3 if lo3 > rel else rel
+        rel = hi3 if hi3 < rel else rel
         with self._lock:
             theta = self._theta
             theta[0] = t1

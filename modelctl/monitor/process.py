@@ -262,13 +262,6 @@ def _build(config: MonitorConfig) -> tuple[Any, Any]:
     return monitor, bus
 
 
-def _is_command(arbitration_id: int) -> bool:
-    from hardware.powercube import protocol as p
-
-    base = arbitration_id & p.ID_BASE_MASK
-    return base in (p.ID_PUT, p.ID_GET) or arbitration_id == p.ID_ALL
-
-
 def _stand_still(bus: Any, joint_ids: Sequence[int], wait: float) -> str:
     """After a HALT with the loop gone: read every module's position twice, ``STILL_INTERVAL``
     apart, and say whether the arm stands still."""
@@ -343,6 +336,10 @@ def serve(config: MonitorConfig, commands: Any, report: _Report) -> int:
     # start-up (resets, parameter reads, recovery waits) and a halted arm are not a hang
     armed = False
     step_time = 0.0
+    recv_all = getattr(bus, "recv_all", None)
+    put, get, all_ids, set_move, halt_cmd = (p.ID_PUT, p.ID_GET, p.ID_ALL, int(p.Cmd.SET_MOVE),
+                                             int(p.Cmd.HALT))
+    base_mask = p.ID_BASE_MASK
     while True:
         if events["stop"].is_set():
             report("summary", monitor.summary())
@@ -351,24 +348,28 @@ def serve(config: MonitorConfig, commands: Any, report: _Report) -> int:
         if events["gone"].is_set():
             break
         try:
-            msg = bus.recv(0.005)
+            msgs = recv_all(0.005) if recv_all is not None else [bus.recv(0.005)]
         except Exception as exc:  # a failing bus: the monitor can no longer watch
             monitor._halt()
             report("error", f"the monitor's bus failed ({exc}); HALT was sent")
             print(f"modelctl monitor: the bus failed ({exc}); HALT was sent", file=sys.stderr)
             return 1
         now = time.monotonic()
-        if msg is not None:
+        for msg in msgs:
+            if msg is None:
+                continue
             monitor.handle(msg)
-            if not msg.is_error_frame and _is_command(msg.arbitration_id):
-                last_command = now
-                d = msg.data
-                if len(d) >= 1 and d[0] == p.Cmd.HALT:
-                    armed = False
-                elif len(d) >= 2 and d[0] == p.Cmd.SET_MOVE:
-                    armed = True
-                    if len(d) >= 8:
-                        step_time = max(step_time, int.from_bytes(d[6:8], "little") / 1000.0)
+            arb = msg.arbitration_id
+            if msg.is_error_frame or not (arb == all_ids or arb & base_mask in (put, get)):
+                continue
+            last_command = now
+            d = msg.data
+            if len(d) >= 1 and d[0] == halt_cmd:
+                armed = False
+            elif len(d) >= 2 and d[0] == set_move:
+                armed = True
+                if len(d) >= 8:
+                    step_time = max(step_time, int.from_bytes(d[6:8], "little") / 1000.0)
         monitor.watch(time.time())
         if armed and now - last_command > config.silence_timeout:
             armed = False

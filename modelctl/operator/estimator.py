@@ -12,11 +12,56 @@ second (Δp = M Δs + R ∫(s − s_e) dt over the window), which tolerates the 
 smoothing better than instantaneous velocities: Θ = [M R] (3×6) by recursive least
 squares with exponential forgetting, bounded so that a poor stretch of data cannot make
 it explode.
+
+The operator solves a damped least-squares system of Θ every cycle, but Θ changes only
+at a learning step (a few times a second): the system's matrix is built once per Θ and
+kept until :meth:`ResponseModel.update` or :meth:`ResponseModel.seed` changes Θ (change Θ
+only through them). The per-cycle answer is computed by the same numpy calls on the same
+arrays as a fresh build would be, so it is the same bit for bit.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+try:   # np.linalg.solve's own kernel, without its per-call argument checks (~3× cheaper)
+    from numpy.linalg import _umath_linalg
+
+    _SOLVE1 = _umath_linalg.solve1
+except (ImportError, AttributeError):       # a numpy without it: the public function
+    _SOLVE1 = None
+
+
+class DampedSystem:
+    """A x = v for x by damped least squares, (AᵀA + λ s I) x = Aᵀ v with s the mean
+    diagonal of AᵀA, for one A (3×3) and many v: the matrix is built once.
+
+    :meth:`solve` is ``np.linalg.solve(lhs, A.T @ v)`` bit for bit (the same LAPACK gesv
+    on the same arrays); a singular matrix (found once, here) is left to
+    ``np.linalg.solve`` itself, so that it fails as it always did."""
+
+    def __init__(self, A: np.ndarray, damping: float) -> None:
+        self.At = A.T
+        AtA = A.T @ A
+        scale = max(float(np.trace(AtA)) / 3.0, 1e-9)
+        self.lhs = AtA + np.eye(3) * damping * scale
+        self._fast = _SOLVE1 is not None and _regular(self.lhs)
+
+    def solve(self, v: np.ndarray) -> list[float]:
+        """x for a float64 (3,) ``v``, as floats."""
+        if self._fast:
+            return _SOLVE1(self.lhs, self.At @ v, signature="dd->d").tolist()
+        return np.linalg.solve(self.lhs, self.At @ v).tolist()
+
+
+def _regular(a: np.ndarray) -> bool:
+    """Whether LAPACK factors ``a`` without a zero pivot (what np.linalg.solve checks; it
+    does not depend on the right-hand side)."""
+    try:
+        np.linalg.solve(a, np.zeros(a.shape[0]))
+    except np.linalg.LinAlgError:
+        return False
+    return True
 
 
 class ResponseModel:
@@ -32,6 +77,9 @@ class ResponseModel:
         self._Pphi = np.zeros(6)
         #: which columns of Θ may be non-zero (the familiarisation decides)
         self.structure = np.ones(6, dtype=bool)
+        # views of Θ (it is changed in place only) and the systems built from this Θ
+        self._R = self.theta[:, 3:]
+        self._systems: dict[object, DampedSystem] = {}
 
     @property
     def M(self) -> np.ndarray:  # noqa: N802  (the symbols of the model)
@@ -46,6 +94,7 @@ class ResponseModel:
         self.theta[:, :3] = M
         self.theta[:, 3:] = R
         self.P[:] = np.eye(6) * (self.p0 * 0.1)
+        self._systems.clear()
 
     def update(self, phi: np.ndarray, y: np.ndarray) -> None:
         P = self.P
@@ -64,13 +113,28 @@ class ResponseModel:
         np.clip(self.theta, -self.bound, self.bound, out=self.theta)
         self.theta[:, ~self.structure] = 0.0
         self.updates += 1
+        self._systems.clear()
 
     def stylus_velocity(self, v_wanted: np.ndarray, d: np.ndarray, horizon: float,
-                        damping: float) -> np.ndarray:
+                        damping: float) -> list[float]:
         """The stylus joint velocity that makes the predicted cutter velocity, ``horizon``
-        seconds ahead, ``v_wanted``: (M + R T) ṡ = v − R d, damped least squares."""
-        A = self.M + self.R * horizon
-        b = v_wanted - self.R @ d
-        AtA = A.T @ A
-        scale = max(float(np.trace(AtA)) / 3.0, 1e-9)
-        return np.linalg.solve(AtA + np.eye(3) * damping * scale, A.T @ b)
+        seconds ahead, ``v_wanted``: (M + R T) ṡ = v − R d, damped least squares. Float64
+        (3,) arrays in, three floats out."""
+        key = (horizon, damping)
+        system = self._systems.get(key)
+        if system is None:
+            system = self._systems[key] = DampedSystem(self.M + self.R * horizon, damping)
+        return system.solve(v_wanted - self._R @ d)
+
+    def mixed_velocity(self, rate: tuple[bool, ...], v_wanted: np.ndarray,
+                       damping: float) -> list[float]:
+        """The solution x of A x = ``v_wanted``, damped least squares, where A takes the
+        speed column of Θ (R) for the axes in ``rate`` and the position column (M) for the
+        others: the stylus velocity of a position axis, the displacement of a speed axis.
+        A float64 (3,) array in, three floats out."""
+        key = ("mixed", rate, damping)
+        system = self._systems.get(key)
+        if system is None:
+            A = np.where(np.array(rate, dtype=bool)[None, :], self.R, self.M)
+            system = self._systems[key] = DampedSystem(A, damping)
+        return system.solve(v_wanted)
