@@ -4,10 +4,10 @@ frame encoding itself, 0.85 µs, is in ``python -m bench can``).
 
 Two measurements, QP off and on:
 
-1. *in the loop*: a scripted-operator session on the simulated arm (30 s of simulated
-   time); the loop's own per-cycle timing. The simulated modules, the bus monitor and the
-   log writer share the interpreter with the loop here, so the p99 includes their turns
-   (on a real arm they are other processes or hardware);
+1. *in the loop*: a scripted-operator session on the simulated arm in simulated time (30 s
+   of simulated time): the simulated modules on the lockstep wire, the bus monitor and the
+   log in the loop's own thread (cache and interpreter state shared with them); the loop's
+   own per-cycle timing;
 2. *isolated*: the master readings and measured positions of that session replayed through
    the same strategy, smoothing and guard objects in a tight loop: the pipeline's own cost.
 

@@ -257,7 +257,8 @@ def build_session(opts: SessionOptions) -> Session:
                     monitor = BusMonitor(sim.open_bus(), model, joint_ids=arm_config.joint_ids,
                                          table_height=table_height if table is not None
                                          else None, obstacles=scene.obstacles,
-                                         joint_map=joint_map)
+                                         joint_map=None if joint_map.is_identity
+                                         else joint_map, clock=clock.now)
             else:
                 arm_process = start_arm_process(specs, latency=opts.sim_latency,
                                                 scheduling=settings.scheduling)

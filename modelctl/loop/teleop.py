@@ -260,10 +260,10 @@ class TeleopLoop:
             start = clock.now()
             c0 = time.perf_counter()
             self._cycle(period)
+            self.cycles += 1
             for w in p.watchers:
                 w(self)
             self._check_monitor()
-            self.cycles += 1
             next_t += period
             # the deadline covers the whole cycle: master read to the last watcher
             missed = realtime and clock.lateness(next_t) > 0

@@ -58,6 +58,17 @@ _MOTION_MODE = {
     p.Motion.ISTEP: Mode.UNJUDGEABLE, p.Motion.IVEL: Mode.UNJUDGEABLE,
     p.Motion.ICUR: Mode.UNJUDGEABLE,
 }
+#: per motion byte 0…255: its mode (an extended id as its base id), None if no motion
+_MODE_OF = tuple(_MOTION_MODE.get(m - p.EXTENDED_OFFSET if p.is_extended(m) else m)
+                 for m in range(256))
+_EXTENDED = tuple(p.is_extended(m) for m in range(256))
+# the protocol's constants as plain ints: every frame compares against them
+_ID_ALL, _ID_BASE_MASK = int(p.ID_ALL), int(p.ID_BASE_MASK)
+_ID_PUT, _ID_ACK, _ID_GET = int(p.ID_PUT), int(p.ID_ACK), int(p.ID_GET)
+_SET_MOVE, _GET_PARAM, _SET_PARAM = int(p.Cmd.SET_MOVE), int(p.Cmd.GET_PARAM), int(p.Cmd.SET_PARAM)
+_START_MOVE, _HALT, _RESET = int(p.Cmd.START_MOVE), int(p.Cmd.HALT), int(p.Cmd.RESET)
+_POSITION_READS = (int(p.Param.ACT_FPOS), int(p.Param.ACT_FPOSSTATEDIO))
+_STEP_MODE, _RAMP_MODE, _VELOCITY_MODE = Mode.STEP, Mode.RAMP, Mode.VELOCITY
 
 
 class CommandDecoder:
@@ -117,6 +128,10 @@ class CommandDecoder:
         self.ignored_while_halted = 0
         #: index of the module of the latest command (or -1)
         self.last = -1
+        # the commanded position of each module but for velocity mode's advance: the
+        # target of a step or ramp, else the measured position (kept by every change)
+        self._pos = [_NAN] * n
+        self._positions = [_NAN] * n
 
     # -- frames ------------------------------------------------------------------------------
 
@@ -126,22 +141,22 @@ class CommandDecoder:
         configuration should be judged."""
         self.frames += 1
         self.now = t
-        if arb == p.ID_ALL:
+        if arb == _ID_ALL:
             return self._broadcast(data)
-        base = arb & p.ID_BASE_MASK
+        base = arb & _ID_BASE_MASK
         i = self._index[arb - base] if arb - base < 32 else -1
-        if base == p.ID_PUT:
+        if base == _ID_PUT:
             if i < 0:
                 self.foreign += 1
                 return False
             return self._request(i, data)
-        if base == p.ID_ACK:
+        if base == _ID_ACK:
             if i < 0:
                 self.foreign += 1
             else:
                 self._reply(i, data)
             return False
-        if base != p.ID_GET:
+        if base != _ID_GET:
             self.foreign += 1
         return False
 
@@ -150,14 +165,14 @@ class CommandDecoder:
             self.malformed += 1
             return False
         cmd = data[0]
-        if cmd == p.Cmd.START_MOVE:
+        if cmd == _START_MOVE:
             self.starts += 1
             return any(self.fresh)
-        if cmd == p.Cmd.HALT:
+        if cmd == _HALT:
             self.halts += 1
             for i in range(self.n):
                 self._halt(i)
-        elif cmd == p.Cmd.RESET:
+        elif cmd == _RESET:
             self.resets += 1
             for i in range(self.n):
                 self._reset(i)
@@ -169,42 +184,43 @@ class CommandDecoder:
             return False
         cmd = data[0]
         size = len(data)
-        if cmd == p.Cmd.SET_MOVE:
+        if cmd == _SET_MOVE:
             if size < 6:
                 self.malformed += 1
                 return False
             return self._motion(i, data)
-        if cmd == p.Cmd.HALT and size == 1:
+        if cmd == _HALT and size == 1:
             self.halts += 1
             self._halt(i)
-        elif cmd == p.Cmd.RESET and size == 1:
+        elif cmd == _RESET and size == 1:
             self.resets += 1
             self._reset(i)
-        elif cmd == p.Cmd.SET_PARAM and size >= 3:
+        elif cmd == _SET_PARAM and size >= 3:
             self._param(i, data[1], data, 2)
         return False
 
     def _motion(self, i: int, data: bytes | bytearray) -> bool:
         motion = data[1]
-        base = motion - p.EXTENDED_OFFSET if p.is_extended(motion) else motion
-        mode = _MOTION_MODE.get(base)
+        mode = _MODE_OF[motion]
         if mode is None:
             self.malformed += 1
             return False
         if self.halted[i]:
             self.ignored_while_halted += 1
             return False
-        if mode is Mode.STEP:
+        if mode is _STEP_MODE:
             if len(data) < 8:
                 self.malformed += 1
                 return False
             pos, ms = _STEP(data, 2)
-            self.target[i] = pos
+            self.target[i] = self._pos[i] = pos
             self.step_time[i] = ms / 1000.0
-        elif mode is Mode.RAMP:
-            self.target[i] = _F32(data, 2)[0]
-        elif mode is Mode.VELOCITY:
-            self.velocity[i] = _F32(data, 2)[0]
+        elif mode is _RAMP_MODE:
+            self.target[i] = self._pos[i] = _F32(data, 2)[0]
+        else:
+            if mode is _VELOCITY_MODE:
+                self.velocity[i] = _F32(data, 2)[0]
+            self._pos[i] = self.measured[i]
         self.mode[i] = mode
         self.command_time[i] = self.now
         self.motion[i] = motion
@@ -222,18 +238,23 @@ class CommandDecoder:
         if size < 2:
             return
         cmd = data[0]
-        if cmd == p.Cmd.SET_MOVE and size >= 8 and p.is_extended(data[1]):
-            self.measured[i] = _F32(data, 2)[0]
-            self.measured_time[i] = self.now
+        if cmd == _SET_MOVE and size >= 8 and _EXTENDED[data[1]]:
+            self._measure(i, _F32(data, 2)[0])
             if data[1] == self.motion[i]:
                 self.ack_fresh[i] = True
-        elif cmd == p.Cmd.GET_PARAM:
+        elif cmd == _GET_PARAM:
             param = data[1]
-            if param in (p.Param.ACT_FPOS, p.Param.ACT_FPOSSTATEDIO) and size >= 6:
-                self.measured[i] = _F32(data, 2)[0]
-                self.measured_time[i] = self.now
+            if param in _POSITION_READS and size >= 6:
+                self._measure(i, _F32(data, 2)[0])
             else:
                 self._param(i, param, data, 2)
+
+    def _measure(self, i: int, position: float) -> None:
+        self.measured[i] = position
+        self.measured_time[i] = self.now
+        mode = self.mode[i]
+        if mode is not _STEP_MODE and mode is not _RAMP_MODE:
+            self._pos[i] = position
 
     def _param(self, i: int, param: int, data: bytes | bytearray, at: int) -> None:
         if param == p.Param.ACT_CONFIG and len(data) >= at + 4:
@@ -257,6 +278,7 @@ class CommandDecoder:
         self.judged[i] = _NAN
         self.fresh[i] = False
         self.velocity[i] = 0.0
+        self._pos[i] = self.measured[i]
 
     # -- the commanded configuration ----------------------------------------------------------
 
@@ -280,10 +302,23 @@ class CommandDecoder:
             return m + self.velocity[i] * (max(0.0, at - since) + horizon)
         return m
 
-    def mark_judged(self) -> None:
-        """The current commands have been judged: they become the velocity reference."""
-        for i in range(self.n):
-            if self.fresh[i]:
-                self.fresh[i] = False
-                if self.mode[i] in (Mode.STEP, Mode.RAMP):
+    def positions(self, at: float, horizon: float = 0.0) -> list[float] | None:
+        """:meth:`position` of every module (a reused list: copy it to keep it), or None
+        if one is unknown."""
+        out = self._pos
+        if _VELOCITY_MODE in self.mode:
+            out = self._positions
+            out[:] = [self.position(i, at, horizon) for i in range(self.n)]
+        if any(map(math.isnan, out)):
+            return None
+        return out
+
+    def mark_judged(self, fresh: Sequence[int] | None = None) -> None:
+        """The current commands have been judged: they become the velocity reference.
+        ``fresh``: the indices of the modules with a new command, if the caller has them."""
+        is_fresh, mode = self.fresh, self.mode
+        for i in range(self.n) if fresh is None else fresh:
+            if is_fresh[i]:
+                is_fresh[i] = False
+                if mode[i] is Mode.STEP or mode[i] is Mode.RAMP:
                     self.judged[i] = self.target[i]

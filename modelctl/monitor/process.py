@@ -350,7 +350,7 @@ def serve(config: MonitorConfig, commands: Any, report: _Report) -> int:
         try:
             msgs = recv_all(0.005) if recv_all is not None else [bus.recv(0.005)]
         except Exception as exc:  # a failing bus: the monitor can no longer watch
-            monitor._halt()
+            monitor.halt()
             report("error", f"the monitor's bus failed ({exc}); HALT was sent")
             print(f"modelctl monitor: the bus failed ({exc}); HALT was sent", file=sys.stderr)
             return 1
@@ -373,13 +373,13 @@ def serve(config: MonitorConfig, commands: Any, report: _Report) -> int:
         monitor.watch(time.time())
         if armed and now - last_command > config.silence_timeout:
             armed = False
-            monitor._halt()
+            monitor.halt()
             text = (f"the control loop sent no command for {config.silence_timeout * 1e3:.0f} "
                     "ms while the arm was commanded (it hangs?): HALT was sent")
             report("silence", text)
             print(f"modelctl monitor: {text}", file=sys.stderr, flush=True)
     # the loop's process is gone without stopping the session
-    monitor._halt()
+    monitor.halt()
     still = _stand_still(bus, config.joint_ids, step_time)
     text = ("the control loop's process ended without stopping the session; HALT was sent; "
             + still)

@@ -14,11 +14,16 @@ the joint-space segment from the previous judged configuration ``q_a`` to the ne
   Summing over the joints, along any path on which every joint moves monotonically from
   ``q_a`` to ``q_b`` (a straight step segment, or ramps of any speeds), every point of ``o``
   travels at most ``delta_o = sum_j R[o, j] |q_b,j - q_a,j|``;
-- **pair bound**: the distance of a pair changes by at most the travel of its two objects
-  (the table and obstacles do not move); over a category that is at most ``L`` = the
-  largest object travel (table, obstacles) or twice it (self pairs). With the category
-  minima ``d_a`` at ``q_a`` and ``d_b`` at ``q_b``, every configuration on such a path has
-  ``d >= (d_a + d_b - L) / 2`` (closed form: from either end, the travel adds to ``L``);
+- **pair bound** (:func:`~modelctl.monitor.collision.pair_rates`): the distance of a pair
+  changes by at most the travel of its two objects (the table and obstacles do not move;
+  of two arm objects only the joints that move one of them count: a joint moving both
+  moves them rigidly together), ``L_p = r_p . |q_b - q_a|``; over a category at most
+  ``L`` = the largest ``L_p`` of its pairs (:meth:`MotionBound.rates`). The same bound holds
+  from ``q_a`` to every configuration in the joint-space box between ``q_a`` and ``q_b``
+  (each joint between its two values): the straight segment to it is monotone and shorter
+  per joint. With the category minima ``d_a`` at ``q_a`` and ``d_b`` at ``q_b`` (or lower
+  bounds on them), every configuration on such a path has ``d >= (d_a + d_b - L) / 2``
+  (closed form: from either end, the travel adds to ``L``);
 - when that is not above the contact tolerance, **conservative advancement** along the
   straight segment: at ``s`` with minima ``d(s)`` (exact, coal), nothing on ``[s, s']``
   comes closer than ``tol + resolution`` for ``s' = s + (d(s) - tol - resolution) / L``;
@@ -35,58 +40,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import coal
 import numpy as np
 
-from modelctl.model import RobotModel
-from modelctl.monitor.collision import CollisionScene, _Scene
+from modelctl.monitor.collision import (
+    CATEGORIES,
+    CollisionScene,
+    bounding_radius,
+    pair_rates,
+    reach_matrix,
+)
 
-#: category names in the order of :meth:`MotionBound.minima`
-CATEGORIES = ("table", "obstacle", "self")
-
-
-def bounding_radius(shape: object) -> float:
-    """Radius about the shape's own origin that contains all of it (m)."""
-    if isinstance(shape, coal.Cylinder):
-        return math.hypot(shape.radius, shape.halfLength)
-    if isinstance(shape, coal.Box):
-        return float(np.linalg.norm(shape.halfSide))
-    if isinstance(shape, coal.Sphere):
-        return float(shape.radius)
-    if isinstance(shape, coal.Capsule):
-        return float(shape.radius + shape.halfLength)
-    shape.computeLocalAABB()  # type: ignore[attr-defined]
-    return float(np.linalg.norm(shape.aabb_center) + shape.aabb_radius)  # type: ignore[attr-defined]
-
-
-def _prismatic(shortname: str) -> bool:
-    return "Prismatic" in shortname or shortname in ("JointModelPX", "JointModelPY",
-                                                     "JointModelPZ")
-
-
-def reach_matrix(model: RobotModel) -> np.ndarray:
-    """``R`` (objects × nv): travel of each collision object per unit motion of each joint
-    (m/rad, or 1 for a prismatic joint); 0 where the joint does not move the object."""
-    pm = model.pin
-    objs = model.geometry.geometryObjects
-    out = np.zeros((len(objs), model.nv))
-    for o, obj in enumerate(objs):
-        tail = float(np.linalg.norm(obj.placement.translation)) + bounding_radius(obj.geometry)
-        j = obj.parentJoint
-        while j > 0:
-            jm = pm.joints[j]
-            if jm.nv != 1:
-                raise ValueError(f"joint '{pm.names[j]}' has {jm.nv} degrees of freedom")
-            name = jm.shortname()
-            if _prismatic(name):
-                out[o, jm.idx_v] = 1.0
-            elif "Helical" in name:
-                raise ValueError(f"joint '{pm.names[j]}' is helical: no motion bound for it")
-            else:
-                out[o, jm.idx_v] = tail
-            tail += float(np.linalg.norm(pm.jointPlacements[j].translation))
-            j = pm.parents[j]
-    return out
+__all__ = ["CATEGORIES", "MotionBound", "SweepResult", "bounding_radius", "pair_rates",
+           "reach_matrix"]
 
 
 @dataclass
@@ -114,13 +79,8 @@ class MotionBound:
         self.tolerance = tolerance
         self.resolution = resolution
         self.max_evaluations = max_evaluations
-        self._reach = reach_matrix(scene.model)
-        self._scenes: tuple[_Scene, ...] = (scene.table, scene.obstacles, scene.self)
-        # a table or obstacle pair has one moving object, a self pair two
-        self._movers = np.array([0.0 if s.empty else (2.0 if s is scene.self else 1.0)
-                                 for s in self._scenes])
-        nv = self._reach.shape[1]
-        self._travel = np.zeros(self._reach.shape[0])
+        nv = scene.model.nv
+        self._change = np.zeros(scene.pair_count)
         self._dq = np.zeros(nv)
         self._abs = np.zeros(nv)
         self._q = np.zeros(nv)
@@ -130,25 +90,22 @@ class MotionBound:
 
     def rates(self, dq: np.ndarray) -> np.ndarray:
         """Per category, a bound on the change of any pair distance over a monotone motion
-        ``dq``: the largest object travel (table, obstacles) or twice it (self); a reused
-        array."""
+        ``dq``: the largest ``r_p . |dq|`` of its pairs (0 for a category without pairs); a
+        reused array."""
         np.abs(dq, out=self._abs)
-        np.dot(self._reach, self._abs, out=self._travel)
-        return np.multiply(self._movers, self._travel.max(), out=self._L)
+        np.dot(self.scene.rates, self._abs, out=self._change)
+        return self.scene.reduce(self._change, np.maximum, 0.0, self._L)
 
     def minima(self, q: np.ndarray, out: np.ndarray) -> list[int]:
         """Exact category minima at ``q`` into ``out`` (3,); returns the pair indices."""
-        self.scene.place(q)
-        ks = []
-        for c, s in enumerate(self._scenes):
-            out[c], k = self.scene.closest(s)
-            ks.append(k)
-        return ks
+        out[:] = self.scene.evaluate(q)
+        return list(self.scene.closest)
 
     def check(self, q_a: np.ndarray, d_a: np.ndarray, q_b: np.ndarray,
               d_b: np.ndarray) -> SweepResult:
-        """Certify the motion from ``q_a`` (category minima ``d_a``) to ``q_b`` (``d_b``);
-        both ends are judged configurations. Returns the reused :class:`SweepResult`."""
+        """Certify the motion from ``q_a`` (category minima ``d_a``, or lower bounds on
+        them) to ``q_b`` (``d_b``); both ends are judged configurations. Returns the reused
+        :class:`SweepResult`."""
         res = self.result
         res.safe, res.evaluations, res.reason, res.at = True, 0, "", None
         np.subtract(q_b, q_a, out=self._dq)
@@ -161,7 +118,7 @@ class MotionBound:
         while True:
             with np.errstate(divide="ignore"):
                 step = float(np.min(np.where(L > 0, (d - floor) / L, np.inf)))
-            s += step
+            s += max(step, 0.0)  # a start already within the floor: contact at 0 %
             if s >= 1.0:
                 return res
             if res.evaluations >= self.max_evaluations:
@@ -176,7 +133,7 @@ class MotionBound:
             res.evaluations += 1
             if (d <= floor).any():
                 c = int(np.argmin(d - floor))
-                pair = self._scenes[c].names[ks[c]]
+                pair = self.scene.categories[c].names[ks[c]]
                 res.safe = False
                 res.at = self._q.copy()
                 res.reason = (f"the motion from the previous command passes through contact "

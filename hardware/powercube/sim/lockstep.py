@@ -170,6 +170,16 @@ class LockstepBus(can.BusABC):
             if self._filters is None or self._matches_filters(msg):
                 return msg
 
+    def recv_all(self, timeout: float | None) -> list[can.Message]:
+        """Every frame queued for this handle (after letting up to ``timeout`` s of
+        simulated time pass for the first), in one call; receive filters not applied."""
+        first = self.recv(timeout) if not self.queue else self.queue.popleft()
+        if first is None:
+            return []
+        out = [first, *self.queue]
+        self.queue.clear()
+        return out
+
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         return self.recv(timeout), True
 

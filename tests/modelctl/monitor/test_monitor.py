@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from hardware.powercube import protocol as p
+from hardware.powercube.errors import ArmHalted, HaltedByBus
 from hardware.powercube.sim import SimulatedArmSession, start_simulated_arm
 from modelctl.model import RobotModel
 from modelctl.monitor import BusMonitor, MonitorBusError
@@ -186,10 +187,14 @@ def test_simulated_arm_dive_into_the_table_is_halted(arm: RobotModel,
         assert session.sim.wait_for(lambda s: s.all_halted())
         drv = session.arm.driver
         assert drv is not None
-        assert all(w & p.State.HALT for w in drv.states(list(IDS)))
-        session.arm.send(q + drive, 0.01)  # ignored by the halted modules ...
+        # the driver learns of the monitor's HALT from the bus: it latches and refuses
+        # motion until recover()
+        with pytest.raises(HaltedByBus):
+            drv.states(list(IDS))
+        with pytest.raises(ArmHalted):
+            session.arm.send(q + drive, 0.01)
         mon.poll()
-        assert mon.unsafe_commands == 1 and mon.decoder.ignored_while_halted >= 5
+        assert mon.unsafe_commands == 1
     finally:
         bus.shutdown()
 
