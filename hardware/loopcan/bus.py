@@ -38,8 +38,8 @@ class LoopCanBus(can.BusABC):
             sock.close()
             raise can.CanInitializationError(
                 f"loopcan channel {channel!r}: no wire answers ({exc.strerror or exc}); start "
-                "one first (the simulated arm's process does: modelctl sim-arm --interface "
-                "loopcan --channel NAME)") from None
+                "one first (modelctl sim-arm --interface loopcan --channel NAME serves the "
+                "simulated arm on one; python -m hardware.loopcan NAME a bare wire)") from None
         sock.settimeout(None)
         sock.setblocking(True)
         self._sock = sock

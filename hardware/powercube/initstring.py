@@ -12,6 +12,8 @@ python-can interfaces is the reference's inference (I) and is logged when used:
                                channel: python-can has no ESD NTCAN back-end
 ``RS232:…`` / ``CP5X11:…``     refused: not CAN
 ``VIRTUAL:<name>,1000``        modelctl extension: python-can's in-process virtual bus
+``LOOPCAN:<name>,1000``        modelctl extension: the loopcan wire ``<name>`` between
+                               processes of this machine (``hardware.loopcan``)
 ``KVASER:<n>,…`` ``IXXAT:<n>,…``  modelctl extensions: python-can's kvaser / ixxat
 =============================  ===========================================================
 
@@ -130,6 +132,8 @@ def parse_init_string(
             f"{net}=can0)")
     if kind == "VIRTUAL":
         return BusConfig("virtual", port, bitrate, source=text)
+    if kind == "LOOPCAN":
+        return BusConfig("loopcan", port, bitrate, source=text)
     if kind in ("KVASER", "IXXAT"):
         try:
             channel: Any = int(port)
@@ -138,7 +142,7 @@ def parse_init_string(
         return BusConfig(kind.lower(), channel, bitrate, source=text)
     raise InitStringError(
         f"init string {text!r}: unknown device type {kind!r}; use ESD, PCAN or SOCKETCAN "
-        "(vendor types) or VIRTUAL, KVASER, IXXAT, or pass a python-can configuration")
+        "(vendor types) or VIRTUAL, LOOPCAN, KVASER, IXXAT, or pass a python-can configuration")
 
 
 def bus_config(

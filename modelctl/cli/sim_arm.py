@@ -1,9 +1,12 @@
 """``modelctl sim-arm``: the simulated PowerCube arm, standalone on a python-can channel.
 
 Without ``--demo`` it serves the simulated modules on ``--interface``/``--channel`` until
-Ctrl-C or ``--duration`` (use a SocketCAN/vcan channel to reach it from another process; the
-``virtual`` interface is in-process only). With ``--demo`` it also runs the driver against
-it in this process: thesis Appendix 1's synchronised move, a cyclic stream and a cut.
+Ctrl-C or ``--duration``. To reach it from another process use ``--interface loopcan``
+(a loopcan wire of this machine, every frame's bit time and the modules' 0.5 ms reply
+latency modelled; then ``modelctl teleop --arm LOOPCAN:<channel>,1000``) or a SocketCAN/vcan
+channel; the ``virtual`` interface is in-process only. With ``--demo`` it also runs the
+driver against it in this process: thesis Appendix 1's synchronised move, a cyclic stream
+and a cut.
 """
 
 from __future__ import annotations
@@ -80,6 +83,8 @@ def run(args: argparse.Namespace) -> int:
     cfg = bus_config({"interface": args.interface, "channel": args.channel,
                       "bitrate": bitrate})
     specs = thesis_arm_specs(joints, gripper)
+    if not args.demo and args.interface == "loopcan":
+        return _serve_loopcan(args, specs, joints, gripper, bitrate)
     if not args.demo:
         sim = SimulatedArm(cfg, specs).start()
         print(f"simulated PowerCube arm: modules {list(joints)} + gripper {gripper} on "
@@ -121,4 +126,32 @@ def run(args: argparse.Namespace) -> int:
             arm.gripper.cut()
             print(f"cut: gripper closed to 1.0 mm and reopened to "
                   f"{arm.gripper.position() * 1e3:.1f} mm")
+    return 0
+
+
+def _serve_loopcan(args: argparse.Namespace, specs: Any, joints: tuple[int, ...],
+                   gripper: int | None, bitrate: int) -> int:
+    """The simulated modules on a loopcan wire of their own, in this process."""
+    from hardware.powercube.errors import CommandError
+    from hardware.powercube.sim.process import DEFAULT_LATENCY, wire_with_modules
+    from hardware.priority import raise_priority
+
+    try:
+        wire = wire_with_modules(args.channel, specs, bitrate, DEFAULT_LATENCY)
+    except (OSError, ValueError) as exc:
+        raise CommandError(f"--channel {args.channel!r}: {exc}") from None
+    print(f"simulated PowerCube arm: modules {list(joints)} + gripper {gripper} on loopcan "
+          f"channel {args.channel!r} ({args.bitrate} kbit/s); drive it with modelctl teleop "
+          f"--arm LOOPCAN:{args.channel},{args.bitrate}; "
+          + ("Ctrl-C to stop" if args.duration is None else f"{args.duration:g} s"),
+          flush=True)
+    raise_priority("wire")   # it stands for hardware: as the session's own simulated arm
+    end = None if args.duration is None else time.monotonic() + args.duration
+    try:
+        wire.serve(until=None if end is None else (lambda: time.monotonic() >= end))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        wire.close()
+    print(f"carried {wire.frames} frames")
     return 0

@@ -142,6 +142,9 @@ class TeleopLoop:
         self.start_s = 0.0
         self._compute_s = 0.0
         self._critical_s = 0.0
+        stations = parts.task.scene.stations if parts.task is not None else ()
+        self._knockable = np.array([s.knockable for s in stations], dtype=bool)
+        self._can_fall = np.zeros(len(stations), dtype=bool)
         #: the loop thread's scheduling on the real clock (hardware.priority)
         self.scheduling = "simulated time"
 
@@ -187,15 +190,17 @@ class TeleopLoop:
         self.q_sent[:] = q
         self.q_start[:] = q
         # compile and warm what runs every cycle (the QP path included) before the first
-        # deadline; on the real clock, keep the collector off the objects built so far
+        # deadline
         p.guard.warm_up(q, p.settings.period)
         self._tip()
         if p.contact is not None and p.task is not None:
             p.contact.touching(q, p.task.standing)
         if bool(getattr(p.clock, "realtime", False)):
             self.scheduling = raise_priority("loop", p.settings.scheduling)
-            gc.collect()
-            gc.freeze()
+        # the objects built so far (the model, the compiled kernels, the parts) are never
+        # garbage: keep the collector from walking them again in every full collection
+        gc.collect()
+        gc.freeze()
         self.t0 = p.clock.now()
 
     def _finish_monitor(self) -> None:
@@ -396,7 +401,12 @@ class TeleopLoop:
                                 wire=ev.wire.index if ev.wire else None,
                                 distance=ev.distance, tip=self.tip.tolist())
         if p.task is not None and p.contact is not None:
-            for k in p.contact.touching(self.q_meas, p.task.standing):
+            # only a standing station that can fall is worth the exact contact check
+            active = self._can_fall
+            np.logical_and(p.task.standing, self._knockable, out=active)
+            if not active.any():
+                return
+            for k in p.contact.touching(self.q_meas, active):
                 name = p.task.scene.stations[k].name
                 p.task.knock_over(k)
                 if p.log is not None:

@@ -159,6 +159,8 @@ class LockstepBus(can.BusABC):
         """The next frame that passes the filters; simulated time passes while waiting."""
         if not self._open:
             raise can.CanOperationError("lockstep bus: the handle is shut down")
+        if self.queue and self._filters is None:   # the common case: a frame is there
+            return self.queue.popleft()
         wire = self.wire
         clock = wire.clock
         end = None if timeout is None else clock.now() + timeout

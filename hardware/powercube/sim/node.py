@@ -95,6 +95,8 @@ class SimNode:
         self._module_list = tuple(self.modules.values())
         self._faults: dict[int, _Faults] = {i: _Faults() for i in ids}
         self._due: list[tuple[float, int, Outgoing]] = []
+        #: replies due at once while nothing is scheduled later: in order, no heap
+        self._now: collections.deque[tuple[float, Outgoing]] = collections.deque()
         self._seq = itertools.count()
         self._last_due: dict[int, float] = {}
         #: Received frames (arbitration id, data), newest last, bounded.
@@ -151,16 +153,24 @@ class SimNode:
         # a module answers in order: a reply never overtakes a delayed earlier one
         due = max(due, self._last_due.get(module, -math.inf))
         self._last_due[module] = due
-        heapq.heappush(self._due, (due, next(self._seq),
-                                   Outgoing(p.ID_ACK + module, data)))
+        out = Outgoing(p.ID_ACK + module, data)
+        if due <= at and not self._due:
+            self._now.append((due, out))  # due at once, nothing waiting: no heap needed
+            return
+        heapq.heappush(self._due, (due, next(self._seq), out))
 
     @property
     def next_due(self) -> float:
         """When the next queued frame is due (inf: none queued)."""
+        if self._now:
+            return self._now[0][0]
         return self._due[0][0] if self._due else math.inf
 
     def pop_due(self, at: float) -> Outgoing | None:
         """The next frame due at or before ``at`` (schedule time), or None."""
+        if self._now and self._now[0][0] <= at:
+            self.replies_sent += 1
+            return self._now.popleft()[1]
         if self._due and self._due[0][0] <= at:
             out = heapq.heappop(self._due)[2]
             if not out.is_error_frame:

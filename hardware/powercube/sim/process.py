@@ -69,19 +69,26 @@ class ModulesOnWire:
         return out.arbitration_id, out.data, 4 if out.is_error_frame else 0
 
 
+def wire_with_modules(channel: str, specs: Sequence[ModuleSpec], bitrate: int,
+                      latency: float) -> Any:
+    """A :class:`~hardware.loopcan.Wire` on ``channel`` carrying the simulated modules
+    (raises ``OSError`` if the channel is taken)."""
+    from hardware.loopcan import Wire
+
+    node = SimNode(list(specs), time.monotonic(), latency=latency)
+    return Wire(channel, bitrate, nodes=[ModulesOnWire(node)])
+
+
 def serve(config: dict[str, Any], commands: Any, report: Any) -> None:
     """The simulated arm's process: ``config`` (channel, specs, bitrate, latency), the
     parent's commands on ``commands`` (a line ``stop``; end of file: the parent is gone),
     ``ready`` reported on ``report``."""
-    from hardware.loopcan import Wire
-
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the control loop's to handle
     if config.get("scheduling"):
         raise_priority("wire", config["scheduling"])
-    node = SimNode([ModuleSpec(**s) for s in config["specs"]], time.monotonic(),
-                   latency=float(config["latency"]))
     try:
-        wire = Wire(config["channel"], int(config["bitrate"]), nodes=[ModulesOnWire(node)])
+        wire = wire_with_modules(config["channel"], [ModuleSpec(**s) for s in config["specs"]],
+                                 int(config["bitrate"]), float(config["latency"]))
     except OSError as exc:
         report.write(f"error {exc}\n")
         report.flush()

@@ -140,3 +140,34 @@ def test_frame_lengths() -> None:
     assert frame_bits(0x0E1, bytes(8), 0) == frame_bits_exact(0x0E1, bytes(8))
     assert frame_bits(0x004, bytes(8), 4) < frame_bits(0x0E1, bytes(8), 0)  # error frame
     assert frame_bits(0x1ABCDEF, bytes(8), 1) > frame_bits(0x0E1, bytes(8), 0)  # extended
+
+
+def test_an_external_simulated_arm_on_loopcan_drives_like_a_real_one(channel: str) -> None:
+    """``modelctl sim-arm --interface loopcan`` in another process, and the driver on the
+    init string ``LOOPCAN:<channel>,1000``: a session's arm, with no simulator in sight."""
+    import subprocess
+    import sys
+
+    from hardware.powercube import PowerCubeArm
+    from hardware.powercube.arm import ArmConfig
+
+    proc = subprocess.Popen([sys.executable, "-m", "modelctl", "sim-arm", "--interface",
+                             "loopcan", "--channel", channel, "--duration", "20"],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        assert f"LOOPCAN:{channel},1000" in proc.stdout.readline()
+        arm = PowerCubeArm(ArmConfig(init=f"LOOPCAN:{channel},1000"))
+        arm.start()
+        try:
+            q = arm.read().q.copy()
+            for _ in range(20):
+                q[0] += 0.004
+                state = arm.send(q, 0.01)
+                time.sleep(0.01)
+            assert state.q[0] > 0.02     # it moved, one buffered step behind
+        finally:
+            arm.close()
+    finally:
+        proc.terminate()
+        proc.wait(5)
