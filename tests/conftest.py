@@ -30,3 +30,21 @@ def omni_model() -> RobotModel:
 @pytest.fixture(scope="session")
 def urdf_dir() -> Path:
     return URDF_DIR
+
+
+#: test folders and files that run on the real clock (sessions on it, the simulated arm's
+#: own thread or process, servo threads, timeouts of child processes): under ``pytest -n 2``
+#: (``make test``) they all run one after the other on one worker, so that no two of them
+#: compete for the machine and each has a core beside the other worker's ordinary tests
+REAL_CLOCK = ("hardware/powercube/", "hardware/loopcan/", "hardware/masters/test_omni.py",
+              "modelctl/net/", "modelctl/loop/", "modelctl/monitor/test_process.py",
+              "modelctl/monitor/test_monitor.py", "modelctl/cli/test_monitor.py",
+              "modelctl/cli/test_view.py", "modelctl/view/", "modelctl/experiment/test_resume.py",
+              "modelctl/experiment/test_runner.py", "modelctl/cli/test_arm.py")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        rel = Path(str(item.fspath)).resolve().relative_to(ROOT / "tests").as_posix()
+        if rel.startswith(REAL_CLOCK):
+            item.add_marker(pytest.mark.xdist_group("real_clock"))

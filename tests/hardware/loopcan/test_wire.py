@@ -57,14 +57,20 @@ def test_every_other_handle_gets_the_frame_and_the_sender_does_not(wire: Wire,
             h.shutdown()
 
 
-def test_frames_take_their_bit_time_back_to_back(wire: Wire, channel: str) -> None:
+def test_frames_take_their_bit_time_back_to_back(channel: str) -> None:
+    """Frames waiting together leave one right after the other, each after its bit time."""
+    wire = Wire(channel, 1_000_000)
     a, b = LoopCanBus(channel), LoopCanBus(channel)
     try:
+        wire._accept()
         frames = [_msg(0x0E1 + k, bytes([0x0B, 0x10, k, 0, 0, 0, 0x14, 0])) for k in range(5)]
         for f in frames:
             a.send(f)
+        time.sleep(0.05)
+        wire.start()                   # all five wait when the wire starts
         got = [b.recv(1.0) for _ in frames]
         assert all(m is not None for m in got)
+        assert [m.arbitration_id for m in got] == [f.arbitration_id for f in frames]  # type: ignore[union-attr]
         stamps = [m.timestamp for m in got]  # type: ignore[union-attr]
         # after the first, each frame ends exactly its own bit time after the one before
         for k in range(1, 5):
@@ -73,6 +79,7 @@ def test_frames_take_their_bit_time_back_to_back(wire: Wire, channel: str) -> No
     finally:
         a.shutdown()
         b.shutdown()
+        wire.close()
 
 
 def test_the_lowest_identifier_wins_arbitration(channel: str) -> None:
