@@ -109,8 +109,32 @@ class Master(Protocol):
 
 
 @runtime_checkable
+class ForceFeedback(Protocol):
+    """An optional capability of a :class:`Master`: it renders a force on the operator's
+    hand (the Omni's x, y, z). A master without it is used as an input only.
+
+    The device layer decides what is rendered (clamped, rate-limited, zero when the request
+    is stale, the deadman released, after :meth:`force_off`, on an error and on close:
+    ``hardware.masters.force``); the loop only asks."""
+
+    def render_force(self, force: np.ndarray, t: float) -> None:
+        """Ask for ``force`` (3,), N, in the device frame of the stylus tip (the Omni:
+        x right, y up, z toward the user), computed at the loop's time ``t``."""
+        ...
+
+    def force_off(self, reason: str) -> None:
+        """Zero the force at once and keep it zero (a halt, the end of a session)."""
+        ...
+
+
+@runtime_checkable
 class Strategy(Protocol):
-    """A command strategy (thesis §6): master state -> joint command of the next cycle."""
+    """A command strategy (thesis §6): master state -> joint command of the next cycle.
+
+    Optional, for force feedback (issue 19): ``master_jacobian(master, slave, out) -> bool``
+    fills ``out`` (nv, n_master joints) with how the command answers the master's joints,
+    ∂q/∂θ, at this reading (a rate axis: how its speed answers, times a look-ahead time);
+    False (or no such method) declines, and the operator feels no force through it."""
 
     #: the name it is registered under (entry point group ``modelctl.strategies``)
     name: str

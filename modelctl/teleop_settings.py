@@ -6,7 +6,9 @@ This reader owns two kinds of section and leaves the rest to the parts that use 
   read by :meth:`modelctl.smoothing.EWMA.from_settings`);
 - ``[strategy.<name>]``: one table per command strategy, handed raw to the strategy's
   factory (``strategies.registry.create``), which validates it;
-- ``[loop]``, ``[master]``, ``[scene]``: the teleoperation loop's, accepted as raw tables.
+- ``[loop]``, ``[master]``, ``[scene]``: the teleoperation loop's, accepted as raw tables;
+- ``[feedback]``: force feedback on the master (read by
+  :meth:`modelctl.feedback.settings.FeedbackSettings.from_table`).
 
 Any other top-level section, a section that is not a table, or a ``[strategy]`` entry that
 is not a table is one :class:`~modelctl.errors.ConfigError` line naming the file and the fix.
@@ -22,7 +24,7 @@ from modelctl.errors import ConfigError
 from modelctl.tomltable import check_sections, read_toml
 
 #: the sections a teleoperation settings file may have
-SECTIONS = ("smoothing", "strategy", "loop", "master", "scene")
+SECTIONS = ("smoothing", "strategy", "loop", "master", "scene", "feedback")
 SUFFIX = ".teleop.toml"
 
 
@@ -42,6 +44,7 @@ class TeleopSettings:
     loop: dict[str, Any] = field(default_factory=dict)
     master: dict[str, Any] = field(default_factory=dict)
     scene: dict[str, Any] = field(default_factory=dict)
+    feedback: dict[str, Any] = field(default_factory=dict)
 
     @property
     def where(self) -> str:
@@ -76,4 +79,5 @@ def load_teleop_settings(urdf: str | Path, required: bool = False) -> TeleopSett
     return TeleopSettings(path=path, smoothing=dict(raw.get("smoothing", {})),
                           strategies={k: dict(v) for k, v in strategies.items()},
                           loop=dict(raw.get("loop", {})), master=dict(raw.get("master", {})),
-                          scene=dict(raw.get("scene", {})))
+                          scene=dict(raw.get("scene", {})),
+                          feedback=dict(raw.get("feedback", {})))

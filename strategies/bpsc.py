@@ -47,6 +47,9 @@ MAX_DISPLACEMENT = 0.5
 DEFAULT_BPSC_GAINS: tuple[float, ...] = (1.0, *DEFAULT_GAINS[1:])
 #: how far (rad) the base command may run ahead of the configuration the guard let through
 MAX_LEAD = 0.3
+#: look-ahead of a rate axis in force feedback, s: a force answers the base motion the
+#: operator asks for within the next second (``BaseRate.rate_gain``)
+LOOK_AHEAD = 1.0
 
 
 class BaseRate:
@@ -65,6 +68,12 @@ class BaseRate:
 
     def recapture(self, waist: float, q1: float) -> None:
         self.centre, self.q, self.last_speed = float(waist), float(q1), 0.0
+
+    def rate_gain(self) -> float:
+        """How the base's motion answers the waist, for force feedback: eq. 6.5's mean
+        slope over its range, θ̇max / Δθmax, times :data:`LOOK_AHEAD` (pushing the waist
+        δ further asks for that much more base motion within the next second)."""
+        return self.sign * self.speed.max_speed / self.speed.max_displacement * LOOK_AHEAD
 
     def step(self, waist: float, dt: float, lower: float, upper: float,
              sent: float | None = None) -> float:
@@ -97,6 +106,14 @@ class BasePositionSpeed(PositionPosition):
     def engage(self, master: MasterState, slave: SlaveState) -> None:
         super().engage(master, slave)
         self.base.recapture(master.joints[0], slave.q_sent[0])
+
+    def master_jacobian(self, master: MasterState, slave: SlaveState, out: np.ndarray
+                        ) -> bool:
+        """As PPC, the base's rate axis as :meth:`BaseRate.rate_gain` (force feedback)."""
+        if not super().master_jacobian(master, slave, out):
+            return False
+        out[0, 0] = self.base.rate_gain()
+        return True
 
     def command(self, master: MasterState, slave: SlaveState, dt: float) -> np.ndarray:
         if not self.engaged:

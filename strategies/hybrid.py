@@ -99,6 +99,15 @@ class Hybrid(PositionPosition):
         back = abs(float(master.joints[0]) - self.base.centre) <= self.return_band
         return PP if (speed < self.speed_off and back) else PS
 
+    def master_jacobian(self, master: MasterState, slave: SlaveState, out: np.ndarray
+                        ) -> bool:
+        """As PPC in PP mode; in PS mode the base as a rate axis (force feedback)."""
+        if not super().master_jacobian(master, slave, out):
+            return False
+        if self.mode == PS:
+            out[0, 0] = self.base.rate_gain()
+        return True
+
     def command(self, master: MasterState, slave: SlaveState, dt: float) -> np.ndarray:
         if not self.engaged:
             return super().command(master, slave, dt)

@@ -111,6 +111,20 @@ class PositionPosition:
         np.copyto(self._out, slave.q_sent)      # the last command, until the first cycle
         self.engaged = True
 
+    def master_jacobian(self, master: MasterState, slave: SlaveState, out: np.ndarray
+                        ) -> bool:
+        """∂q/∂θ (nv × master joints) for force feedback: K ∂u/∂θ of eq. 6.2–6.3 (the
+        command before its clamp to the joint range: the operator's intent)."""
+        if out.shape[0] != SIZE or out.shape[1] < MASTER_JOINTS:
+            return False
+        out[:] = 0.0
+        k = self.gains
+        out[0, 0] = k[0]                   # u1 = θm1
+        out[1, 1] = k[1]                   # u2 = θm2
+        out[3, 2], out[3, 1] = k[3], -k[3]  # u4 = θm3 − θm2 − π/2
+        out[4, 3] = k[4]                   # u5 = θm4
+        return True
+
     def command(self, master: MasterState, slave: SlaveState, dt: float) -> np.ndarray:
         """The clamped joint command (the same array every call). Before the first
         :meth:`engage` it holds ``slave.q_sent``."""

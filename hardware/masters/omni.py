@@ -32,11 +32,20 @@ need the driver-specific offsets of device-facts §4.3). The buttons are the
 :data:`modelctl.seams.CUT`, bit 1 = button 2 (white/light grey, near) =
 :data:`modelctl.seams.DEADMAN`. The device's millimetres are not used (joint angles only).
 
+Force output (issue 19): with ``force=ForceLimits(...)`` the Omni renders what the loop asks
+(:meth:`OmniMaster.render_force`, N, device frame) through :class:`~.force.ForceOutput`
+in the servo callback: clamped, rate-limited, zero when the request is stale, the deadman
+released, after :meth:`force_off` (a halt), on a device error and on close, and kept passive;
+``hd.set_force`` (``HD_CURRENT_FORCE``) is written at every tick, zero when force output is
+off, so the device never holds a stale force. OpenHaptics' ``HD_FORCE_RAMPING`` is enabled
+at open where the wrapper reaches ``hdEnable``. The stylus velocity the passivity check
+needs comes from the armature angles (eq. 3.1) by the drivers' filtered difference.
+
 UNVERIFIED without hardware: this class is tested against a fake ``pyOpenHaptics`` module
 with the same functions; the real library, the thread timing and the index-2 convention of
 a particular Omni have not been checked here.
 
-Depends only on ``modelctl.seams``.
+Depends only on ``modelctl.seams`` and the pure-numpy ``modelctl.kinematics.omni``.
 """
 
 from __future__ import annotations
@@ -48,9 +57,11 @@ from typing import Any
 
 import numpy as np
 
-from modelctl.seams import Clock, MasterState
+from modelctl.kinematics.omni import fk_scalar
+from modelctl.seams import DEADMAN, Clock, MasterState
 
 from .errors import MasterError, MasterInputError, MasterUnavailableError
+from .force import ForceLimits, ForceOutput, StylusVelocity
 
 INSTALL_HINT = ("install the OpenHaptics runtime (libHD.so) and the Touch/Omni device driver "
                 "from 3D Systems, then `pip install modelctl[omni]` (pyOpenHaptics)")
@@ -91,7 +102,8 @@ class OmniMaster:
     def __init__(self, clock: Clock, *, device_name: str = "Default Device",
                  elbow: str = "absolute", gimbal_scale: object = (1.0, 1.0, 1.0),
                  gimbal_offset: object = (0.0, 0.0, 0.0),
-                 first_reading_timeout: float = 1.0) -> None:
+                 first_reading_timeout: float = 1.0,
+                 force: ForceLimits | None = None) -> None:
         if elbow not in ELBOW_CONVENTIONS:
             raise MasterInputError(
                 f"Phantom Omni: elbow={elbow!r} is not a convention; use 'absolute' (index 2 "
@@ -119,6 +131,12 @@ class OmniMaster:
         self._arm = self._state.joints[:3]
         self._gimbal = self._state.joints[3:]
         self._device: Any = None
+        #: the force the device may render (None: force output off, zero written each tick)
+        self.force = ForceOutput(force) if force is not None else None
+        self._velocity = StylusVelocity()
+        self._theta = np.zeros(3)
+        self._zero = [0.0, 0.0, 0.0]
+        self._closing = False
 
         self._hd, hd_device, hd_callback = import_openhaptics()
 
@@ -150,6 +168,8 @@ class OmniMaster:
         if self._fault is not None:
             self.close()
             self._raise_fault()
+        if self.force is not None:
+            _enable_ramping(self._hd)
 
     # -- the servo thread -----------------------------------------------------------------
     def _servo_step(self) -> None:
@@ -162,8 +182,12 @@ class OmniMaster:
         except Exception as exc:            # keep the cause; read() raises it in the loop
             if self._fault is None:
                 self._fault = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
+            if self.force is not None:
+                self.force.stop(f"device error: {self._fault}")
+            self._write_force(None)
             self._first.set()
             return
+        self._render(q, b, t)
         buf = self._buf
         with self._lock:
             buf[0], buf[1], buf[2] = q[0], q[1], q[2]
@@ -173,6 +197,38 @@ class OmniMaster:
             self._samples += 1
         if not self._first.is_set():
             self._first.set()
+
+    def _render(self, q: Any, buttons: int, t: float) -> None:
+        """This tick's force: zero without force output or while closing, else what
+        :class:`ForceOutput` allows, from the stylus velocity (eq. 3.1 on the armature)."""
+        fo = self.force
+        if fo is None or self._closing:
+            self._write_force(None)
+            return
+        t3 = q[2] + q[1] if self._relative else q[2]
+        v = self._velocity.update(t, *fk_scalar(q[0], q[1], t3))
+        self._write_force(fo.tick(t, v, bool(buttons & DEADMAN)))
+
+    def _write_force(self, force: np.ndarray | None) -> None:
+        try:
+            self._hd.set_force(self._zero if force is None else
+                               [float(force[0]), float(force[1]), float(force[2])])
+        except Exception as exc:            # a device that cannot take a force: stop it
+            if self.force is not None:
+                self.force.stop(f"set_force failed: {type(exc).__name__}: {exc}")
+            if self._fault is None:
+                self._fault = f"set_force failed: {type(exc).__name__}: {exc}"
+
+    # -- the force channel (issue 19) ----------------------------------------------------
+    def render_force(self, force: np.ndarray, t: float) -> None:
+        """Ask for ``force`` (N, device frame) at loop time ``t``; the servo decides."""
+        if self.force is not None:
+            self.force.request(force, t)
+
+    def force_off(self, reason: str) -> None:
+        """Zero from the next servo tick on, latched (a halt, the end of the session)."""
+        if self.force is not None:
+            self.force.stop(reason)
 
     def _raise_fault(self) -> None:
         if self._fault is not None:
@@ -202,7 +258,21 @@ class OmniMaster:
         return s
 
     def close(self) -> None:
-        """Stop the scheduler and disable the device (safe to call twice)."""
+        """Zero the force, stop the scheduler and disable the device (safe to call twice)."""
+        self._closing = True
+        if self.force is not None:
+            self.force.stop("closed")
         device, self._device = self._device, None
         if device is not None:
             device.close()
+            self._write_force(None)
+
+
+def _enable_ramping(hd: ModuleType) -> None:
+    """OpenHaptics' ``HD_FORCE_RAMPING`` (a ramp at force enable), where the wrapper gives
+    access to ``hdEnable``; the device layer's own rate limit holds either way."""
+    lib = getattr(hd, "_lib_hd", None)
+    code = getattr(hd, "HD_FORCE_RAMPING", None)
+    enable = getattr(lib, "hdEnable", None)
+    if enable is not None and code is not None:
+        enable(code)

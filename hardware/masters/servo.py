@@ -102,6 +102,16 @@ class ServoThreadMaster:
             with self._device_lock:
                 observe(t, tip)
 
+    # -- the force channel, forwarded to the device (its device layer decides) -----------
+    def render_force(self, force: np.ndarray, t: float) -> None:
+        self.device.render_force(force, t)
+
+    def force_off(self, reason: str) -> None:
+        self.device.force_off(reason)
+
+    def rendered_force(self) -> np.ndarray:
+        return self.device.rendered_force()
+
     @property
     def done(self) -> bool:
         return bool(getattr(self.device, "done", False))

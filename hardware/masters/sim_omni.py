@@ -39,10 +39,11 @@ import threading
 
 import numpy as np
 
-from modelctl.kinematics.omni import THESIS, OmniGeometry, fk, ik_batch
+from modelctl.kinematics.omni import THESIS, OmniGeometry, fk, fk_scalar, ik_batch
 from modelctl.seams import Clock, MasterState
 
 from .errors import MasterInputError
+from .force import ForceLimits, ForceOutput, StylusVelocity
 from .omni_ranges import HOME, TOUCH_RANGES, OmniRanges
 
 #: armature quantisation of the realistic simulation, rad (device-facts §6.4)
@@ -78,6 +79,10 @@ class SimOmni:
         self._noise = np.empty(3)
         self._state = MasterState(0.0, np.empty(6), 0)
         self._shoulder = np.array([0.0, geometry.L3, -geometry.L4])
+        #: the simulated motors (:meth:`enable_force`; None: an input device only)
+        self.force: ForceOutput | None = None
+        self._velocity = StylusVelocity()
+        self._rendered = np.zeros(3)
         self.set_joints(theta)
         self.set_buttons(buttons)
 
@@ -214,7 +219,32 @@ class SimOmni:
             self._rng.standard_normal(out=self._noise)
             self._noise *= self.gimbal_noise
             j[3:] += self._noise
+        if self.force is not None:       # the servo tick of the simulated device's motors
+            v = self._velocity.update(s.time, *fk_scalar(j[0], j[1], j[2], self.geometry))
+            self._rendered[:] = self.force.tick(s.time, v, s.deadman)
         return s
 
+    # -- the force channel (issue 19) ---------------------------------------------------
+    def enable_force(self, limits: ForceLimits) -> None:
+        """Give the simulated device motors: it renders what the loop asks within
+        ``limits`` (:class:`~.force.ForceOutput`, ticked at every :meth:`read`), and whoever
+        holds it reads :meth:`rendered_force`."""
+        self.force = ForceOutput(limits)
+
+    def render_force(self, force: np.ndarray, t: float) -> None:
+        if self.force is not None:
+            self.force.request(force, t)
+
+    def force_off(self, reason: str) -> None:
+        if self.force is not None:
+            self.force.stop(reason)
+            self._rendered[:] = 0.0
+
+    def rendered_force(self) -> np.ndarray:
+        """The force the device rendered at the last reading, N, device frame (a reused
+        array; zero without motors)."""
+        return self._rendered
+
     def close(self) -> None:
-        """Nothing to release."""
+        """Nothing to release but the force."""
+        self.force_off("closed")

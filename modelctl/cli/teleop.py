@@ -58,6 +58,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--realtime", action="store_true",
                    help="run a simulated session on the real clock: the simulated arm and the "
                    "bus monitor in their own processes, the master sampled at 1 kHz")
+    p.add_argument("--feedback", action=argparse.BooleanOptionalAction, default=None,
+                   help="force feedback on the master: the operator feels the guard's "
+                   "boundaries (default: [feedback] enabled of the .teleop.toml, off)")
     p.add_argument("--scheduling", choices=("fifo", "nice", "normal"), default=None,
                    help="on the real clock, the priority of the loop, the simulated arm and "
                    "the monitor: SCHED_FIFO, else lower nice values (fifo), lower nice "
@@ -148,6 +151,7 @@ def _options(args: argparse.Namespace) -> SessionOptions:
                           no_scene=args.no_scene, qp=args.qp,
                           solver=args.solver, rate_hz=args.rate, duration=duration,
                           seed=args.seed, realtime=args.realtime, scheduling=args.scheduling,
+                          feedback=args.feedback,
                           run_dir=None if args.no_log else args.runs)
 
 

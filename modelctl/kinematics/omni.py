@@ -10,6 +10,7 @@ Errata: ``docs/thesis-errata.md``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,6 +63,28 @@ def jacobian(theta: object, g: OmniGeometry = THESIS) -> np.ndarray:
     J[..., 1, 1], J[..., 1, 2] = g.L1 * c2, g.L2 * s3
     J[..., 2, 0], J[..., 2, 1], J[..., 2, 2] = -s1 * rho, -g.L1 * c1 * s2, g.L2 * c1 * c3
     return J
+
+
+def fk_scalar(t1: float, t2: float, t3: float, g: OmniGeometry = THESIS
+              ) -> tuple[float, float, float]:
+    """:func:`fk` of one configuration in plain floats (eq. 3.1): a servo tick at 1 kHz
+    pays no array overhead."""
+    s1, c1 = math.sin(t1), math.cos(t1)
+    rho = g.L1 * math.cos(t2) + g.L2 * math.sin(t3)
+    return -s1 * rho, g.L1 * math.sin(t2) - g.L2 * math.cos(t3) + g.L3, c1 * rho - g.L4
+
+
+def jacobian_scalar(t1: float, t2: float, t3: float, out: np.ndarray,
+                    g: OmniGeometry = THESIS) -> np.ndarray:
+    """:func:`jacobian` of one configuration into ``out`` (3, 3), computed in floats."""
+    c1, s1 = math.cos(t1), math.sin(t1)
+    c2, s2 = math.cos(t2), math.sin(t2)
+    c3, s3 = math.cos(t3), math.sin(t3)
+    rho = g.L1 * c2 + g.L2 * s3
+    out[0, 0], out[0, 1], out[0, 2] = -c1 * rho, g.L1 * s1 * s2, -g.L2 * s1 * c3
+    out[1, 0], out[1, 1], out[1, 2] = 0.0, g.L1 * c2, g.L2 * s3
+    out[2, 0], out[2, 1], out[2, 2] = -s1 * rho, -g.L1 * c1 * s2, g.L2 * c1 * c3
+    return out
 
 
 def singularity_measures(theta: object, g: OmniGeometry = THESIS

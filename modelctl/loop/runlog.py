@@ -19,6 +19,9 @@ last (temporary file, then rename): a run folder without it is a session that di
   position (reported with the cycle's acknowledgements, i.e. before the step);
 - ``margin_<rule>``: every guard rule's margin (m or rad; negative = violated);
 - ``tip_x``, ``tip_y``, ``tip_z``: the measured cutter tip;
+- ``force_x``, ``force_y``, ``force_z``: the force the master rendered on the operator's
+  hand, N, in the Omni's device frame of the stylus tip (x right, y up, z toward the user),
+  as its device layer reported it after the cycle (0 without force feedback);
 - ``compute_us``: the cycle's compute time (master read to the command handed to the bus).
 """
 

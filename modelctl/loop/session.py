@@ -36,6 +36,8 @@ from hardware.powercube.sim.process import DEFAULT_LATENCY, ArmProcess, start_ar
 from modelctl.clock import RealClock, SimClock
 from modelctl.config import RobotConfig, config_path_for, load_config
 from modelctl.errors import ConfigError
+from modelctl.feedback.law import FeedbackLaw
+from modelctl.feedback.settings import FeedbackSettings
 from modelctl.loop.runlog import RunLog
 from modelctl.loop.settings import LoopSettings
 from modelctl.loop.teleop import STATUS_NAMES, LoopParts, TeleopLoop
@@ -100,6 +102,8 @@ class SessionOptions:
     on_sim: Callable[[Any], None] | None = None
     #: reply latency of the simulated modules on the real clock, s
     sim_latency: float = DEFAULT_LATENCY
+    #: force feedback on the master (None: ``[feedback] enabled``, off by default)
+    feedback: bool | None = None
     #: ``--master zenoh``: the link to listen on (``modelctl.net.link.LinkOptions``) and the
     #: network master's timeouts (``modelctl.net.settings.NetSettings``)
     listen: Any = None
@@ -197,6 +201,14 @@ def build_session(opts: SessionOptions) -> Session:
         smoothing["alpha"] = list(opts.smoothing_alpha)
     smoother = EWMA.from_settings(smoothing, model.nv, where)
 
+    feedback_settings = FeedbackSettings.from_table(teleop.feedback or None, teleop.path)
+    if opts.feedback is not None:
+        feedback_settings = dataclasses.replace(feedback_settings, enabled=opts.feedback)
+    if feedback_settings.enabled:
+        try:
+            feedback_settings.limits()
+        except ValueError as exc:
+            raise ConfigError(f"{teleop.where}: [feedback] {exc}") from None
     kind = opts.master.partition(":")[0]
     simulated = opts.arm == "sim" and kind in SIMULATED_MASTERS and not opts.realtime
     clock: Any = SimClock() if simulated else RealClock()
@@ -224,14 +236,22 @@ def build_session(opts: SessionOptions) -> Session:
     closers: list[Callable[[], None]] = []
     try:
         operator = None
+        force_limits = feedback_settings.limits() if feedback_settings.enabled else None
         if kind == "scripted":
             hand = SimOmni(clock)
+            if force_limits is not None:
+                hand.enable_force(force_limits)
             operator = ScriptedOperator(hand, clock, task, opts.skill, seed=opts.seed)
             master: Any = operator
         else:
+            extra = {"force": force_limits} if force_limits is not None and kind == "omni" \
+                else {}
             master = open_master(opts.master, clock=clock,
-                                 extra_kinds={"zenoh": _zenoh_kind(opts)})
+                                 extra_kinds={"zenoh": _zenoh_kind(opts)}, **extra)
             closers.append(master.close)
+            if force_limits is not None and isinstance(master, SimOmni):
+                master.enable_force(force_limits)
+        feedback_note = _feedback_note(feedback_settings, master, opts.master)
         callback_priority = getattr(master, "callback_priority", None)
         if not simulated and callback_priority is not None:
             callback_priority.policy = settings.scheduling
@@ -307,6 +327,11 @@ def build_session(opts: SessionOptions) -> Session:
                                  "strategy": opts.strategy, "master": opts.master,
                                  "arm": opts.arm, "seed": opts.seed,
                                  "qp": guard.projection is not None})
+        if feedback_note == "on":
+            parts.feedback = FeedbackLaw(
+                model, guard.rules, guard.spheres, _table_frames(model, config), strategy,
+                feedback_settings, master.n_joints)
+        parts.setup["feedback"] = feedback_note
         loop = TeleopLoop(parts)
     except BaseException:
         for c in reversed(closers):
@@ -317,6 +342,22 @@ def build_session(opts: SessionOptions) -> Session:
                       run_dir, arm_process=arm_process)
     session._closers = closers
     return session
+
+
+def _feedback_note(settings: FeedbackSettings, master: Any, spec: str) -> str:
+    """``on``, ``off``, or why the force is not rendered (a master without force output is
+    used as an input only)."""
+    if not settings.enabled:
+        return "off"
+    if not callable(getattr(master, "render_force", None)):
+        return f"not rendered: the master {spec!r} has no force output"
+    return "on"
+
+
+def _table_frames(model: RobotModel, config: RobotConfig) -> tuple[int, ...]:
+    """The frames the table rule keeps above the table (as the guard has them)."""
+    table = config.safety.table if config.safety is not None else None
+    return tuple(model.frame_id(n) for n in table.points) if table is not None else ()
 
 
 def _second_handle(init: Any) -> dict[str, Any] | None:

@@ -87,6 +87,9 @@ class LoopParts:
     upper: np.ndarray | None = None
     #: what was run (URDF, scene, strategy, ...): copied into the summary and the run folder
     setup: dict[str, Any] = field(default_factory=dict)
+    #: force feedback (``modelctl.feedback.law.FeedbackLaw``) rendered on the master; None:
+    #: off (the master is an input only)
+    feedback: Any = None
 
 
 class TeleopLoop:
@@ -110,6 +113,11 @@ class TeleopLoop:
         self._vmax = np.where(np.isfinite(vmax) & (vmax > 0), vmax, np.inf)
         self._dmax = np.zeros(nv)
         self.tip = np.zeros(3)
+        #: the force asked of the master this cycle and the one it rendered (N, device frame)
+        self.force = np.zeros(3)
+        self.rendered = np.zeros(3)
+        self._force_cycles = 0
+        self._force_max = 0.0
         self._lower = np.array(m.lower if parts.lower is None else parts.lower, dtype=float)
         self._upper = np.array(m.upper if parts.upper is None else parts.upper, dtype=float)
         self.slave = SlaveState(0.0, self.q_meas, self.q_sent, math.inf,
@@ -173,6 +181,7 @@ class TeleopLoop:
                 raise
         finally:
             self.wall_s = time.perf_counter() - wall0
+            self._force_off("the session ended")
             self._finish_monitor()
             summary = self.summary()
             if p.log is not None:
@@ -242,7 +251,13 @@ class TeleopLoop:
             reason = mon.violations[0].reason if mon.violations else "?"
             raise Halt("monitor", f"the bus monitor saw an unsafe command: {reason}")
 
+    def _force_off(self, reason: str) -> None:
+        if self.p.feedback is not None:
+            with contextlib.suppress(Exception):
+                self.p.master.force_off(reason)
+
     def _halt(self, h: Halt) -> None:
+        self._force_off(f"halt: {h.message}")
         self.halt = h
         self.end_reason = h.cause
         # the driver halts the modules itself on its own faults and may refuse to talk
@@ -377,11 +392,32 @@ class TeleopLoop:
                 slave.clearance = float(self._obstacle_margins.min())
             np.fmin(self._min_margin, margins, out=self._min_margin)
         self._tip()
+        if p.feedback is not None:
+            self._feedback(ms, slave, strat, verdict, t, dt)
         self._task(t, ms.cut)
         for obs in p.observers:
             obs(t, self.tip)
         if p.log is not None:
             self._log_row(t, strat, smooth, verdict)
+
+    def _feedback(self, ms: Any, slave: SlaveState, strat: np.ndarray, verdict: Any,
+                  t: float, dt: float) -> None:
+        """The force of this cycle, handed to the master (zero while released)."""
+        p = self.p
+        if self.engaged and verdict is not None:
+            intervened = verdict.status is not Status.ACCEPTED
+            f = p.feedback.compute(ms, slave, strat, self.q_sent, intervened, dt,
+                                   None if intervened else verdict.margins)
+            self.force[:] = f
+        else:
+            self.force[:] = 0.0
+        p.master.render_force(self.force, t)
+        rendered = getattr(p.master, "rendered_force", None)
+        self.rendered[:] = rendered() if rendered is not None else self.force
+        n = float(np.linalg.norm(self.rendered))
+        if n > 0.0:
+            self._force_cycles += 1
+            self._force_max = max(self._force_max, n)
 
     def _tip(self) -> None:
         self.tip[:] = self._tip_points.evaluate(self.q_meas)[0]
@@ -440,6 +476,8 @@ class TeleopLoop:
         k += nr
         r[k:k + 3] = self.tip
         k += 3
+        r[k:k + 3] = self.rendered
+        k += 3
         r[k] = self._compute_s * 1e6
         log.commit()
 
@@ -452,7 +490,8 @@ class TeleopLoop:
                 *(f"smoothed_q{i + 1}" for i in range(nv)), "status",
                 *(f"sent_q{i + 1}" for i in range(nv)),
                 *(f"measured_q{i + 1}" for i in range(nv)),
-                *(f"margin_{n}" for n in rule_names), "tip_x", "tip_y", "tip_z", "compute_us"]
+                *(f"margin_{n}" for n in rule_names), "tip_x", "tip_y", "tip_z",
+                "force_x", "force_y", "force_z", "compute_us"]
         return cols
 
     # -- the result ---------------------------------------------------------------------
@@ -501,6 +540,9 @@ class TeleopLoop:
             "halt": None if self.halt is None else {"cause": self.halt.cause,
                                                    "message": self.halt.message},
             "setup": dict(p.setup),
+            "feedback": None if p.feedback is None else {
+                "cycles_with_force": self._force_cycles,
+                "max_force_n": round(self._force_max, 6)},
         }
         return out
 

@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from hardware.masters import MasterError, MasterInputError, MasterUnavailableError, OmniMaster
+from hardware.masters.force import ForceLimits
 from hardware.masters.omni import import_openhaptics
 from modelctl.seams import CUT, DEADMAN, DeviceError, Master
 
@@ -52,6 +53,7 @@ class FakeDevice:
         self.schedule = True          # False: the scheduler never calls back
         self.handle: int | None = 0
         self.raise_on_open: Exception | None = None
+        self.forces: list[tuple[float, float, float]] = []   # every HD_CURRENT_FORCE written
 
     def advance(self) -> None:
         self.tick += 1
@@ -68,6 +70,9 @@ def make_fake(dev: FakeDevice) -> dict[str, types.ModuleType]:
     hd_device = types.ModuleType("pyOpenHaptics.hd_device")
     hd_callback = types.ModuleType("pyOpenHaptics.hd_callback")
     hd.HD_BAD_HANDLE = 0xFFFFFFFF
+    hd.HD_FORCE_RAMPING = 0x4010
+    hd._lib_hd = types.SimpleNamespace(
+        hdEnable=lambda code: dev.calls.append(f"hdEnable {code:#x}"))
 
     def check() -> None:
         if dev.fail_after is not None and dev.tick > dev.fail_after:
@@ -83,6 +88,10 @@ def make_fake(dev: FakeDevice) -> dict[str, types.ModuleType]:
     def get_buttons():
         return dev.buttons
 
+    def set_force(f):
+        assert len(f) == 3 and all(isinstance(x, float) for x in f)
+        dev.forces.append(tuple(f))
+
     def stop_scheduler():
         dev.calls.append("stop_scheduler")
         dev.stop.set()
@@ -92,6 +101,7 @@ def make_fake(dev: FakeDevice) -> dict[str, types.ModuleType]:
         dev.calls.append(f"close_device {handle}")
 
     hd.get_joints, hd.get_gimbals, hd.get_buttons = get_joints, get_gimbals, get_buttons
+    hd.set_force = set_force
     hd.stop_scheduler, hd.close_device = stop_scheduler, close_device
 
     def decorator(fn):
@@ -323,3 +333,72 @@ def test_missing_libhd_says_what_to_install(monkeypatch, tmp_path):
     assert "\n" not in str(info.value)
     for name in [n for n in sys.modules if n.startswith("pyOpenHaptics")]:
         monkeypatch.delitem(sys.modules, name)
+
+
+
+# -- force output (issue 19): every HD_CURRENT_FORCE the fake device was given -----------------
+
+def _forces_after(dev, n: int) -> list[tuple[float, float, float]]:
+    start = len(dev.forces)
+    wait_for(lambda: len(dev.forces) >= start + n)
+    return dev.forces[start:]
+
+
+def test_without_force_output_every_tick_writes_zero(dev):
+    m = OmniMaster(TickClock(dev))
+    try:
+        m.render_force(np.array([1.0, 0.0, 0.0]), 0.0)   # ignored: no force output
+        assert all(f == (0.0, 0.0, 0.0) for f in _forces_after(dev, 50))
+        assert not any(c.startswith("hdEnable") for c in dev.calls)
+    finally:
+        m.close()
+
+
+def test_the_force_is_ramped_clamped_and_zeroed_on_release_stop_and_close(dev):
+    dev.buttons = DEADMAN
+    m = OmniMaster(TickClock(dev), force=ForceLimits(max_force=1.0, max_rate=40.0,
+                                                      timeout=0.5))
+    try:
+        assert f"hdEnable {0x4010:#x}" in dev.calls          # HD_FORCE_RAMPING at enable
+        clock = TickClock(dev)
+
+        def ask(f):
+            m.render_force(np.array(f), clock.now())
+
+        ask([3.0, 0.0, 0.0])                      # asked 3 N: clamped to 1 N, no step
+        wait_for(lambda: dev.forces[-1][0] > 0.999)
+        written = np.array(dev.forces)
+        assert np.linalg.norm(written, axis=1).max() <= 1.0 + 1e-12
+        steps = np.linalg.norm(np.diff(written, axis=0), axis=1)
+        assert steps.max() <= 40.0 * 0.001 * 1.0001   # ≤ max_rate per 1 ms servo tick
+        dev.buttons = 0                           # the deadman is let go
+        wait_for(lambda: dev.forces[-1] == (0.0, 0.0, 0.0))
+        dev.buttons = DEADMAN
+        ask([0.0, 0.5, 0.0])
+        wait_for(lambda: dev.forces[-1][1] > 0.49)
+        m.force_off("halt")                       # a halt: zero, and it stays zero
+        wait_for(lambda: dev.forces[-1] == (0.0, 0.0, 0.0))
+        ask([0.0, 0.5, 0.0])
+        assert all(f == (0.0, 0.0, 0.0) for f in _forces_after(dev, 30))
+    finally:
+        m.close()
+    assert dev.forces[-1] == (0.0, 0.0, 0.0)      # the last force written is zero
+
+
+def test_a_stale_request_and_a_device_error_zero_the_force(dev):
+    dev.buttons = DEADMAN
+    m = OmniMaster(TickClock(dev), force=ForceLimits(timeout=0.02))
+    clock = TickClock(dev)
+    try:
+        m.render_force(np.array([0.0, 0.0, 0.8]), clock.now())
+        wait_for(lambda: dev.forces[-1][2] > 0)
+        # no new request: 20 ms of servo time later the force is zero
+        wait_for(lambda: dev.forces[-1] == (0.0, 0.0, 0.0))
+        assert "old" in m.force.zero_reason
+        m.render_force(np.array([0.0, 0.0, 0.8]), clock.now())
+        wait_for(lambda: dev.forces[-1][2] > 0)
+        dev.fail_after = dev.tick                 # the device fails: zero at once
+        wait_for(lambda: dev.forces[-1] == (0.0, 0.0, 0.0))
+        assert m.force.stopped is not None and "device error" in m.force.stopped
+    finally:
+        m.close()

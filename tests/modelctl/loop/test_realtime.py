@@ -68,6 +68,7 @@ class FakeOpenHaptics:
         hd.get_joints = get_joints
         hd.get_gimbals = lambda: Vec3(INKWELL[3], INKWELL[4], INKWELL[5])
         hd.get_buttons = lambda: DEADMAN if time.monotonic() - fake.t0 > 0.5 else 0
+        hd.set_force = lambda f: None
 
         def decorator(fn):
             def wrapped():
