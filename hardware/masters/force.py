@@ -7,7 +7,7 @@ strategy can bypass it. What it enforces (issue 19):
 - **norm clamp**: ‖F‖ ≤ ``max_force`` (default 2.0 N, JHU's Omni driver), keeping the
   direction; ``max_force`` itself never above the device's nominal maximum
   (``HD_NOMINAL_MAX_FORCE``, 3.3 N for the Omni);
-- **no step**: the rendered force changes by at most ``max_rate`` N/s toward what is asked
+- **no step**: the rendered force, damping included, changes by at most ``max_rate`` N/s
   (default 40 N/s: 2 N in 50 ms), as OpenHaptics' ``HD_FORCE_RAMPING`` does at enable;
 - **zero** at once (the next tick, no ramp: stopping a push is never unsafe) when the
   newest request is older than ``timeout`` (default 20 ms, the loop's stale-input bound),
@@ -71,7 +71,6 @@ class ForceOutput:
         self._asked_t = -math.inf
         self._stopped: str | None = None
         self._out = np.zeros(3)
-        self._ramp = np.zeros(3)       # the asked force, clamped and rate-limited
         self._target = np.zeros(3)
         self._last_tick: float | None = None
         #: energy the device has taken from the hand so far (J; negative: it generated)
@@ -126,7 +125,6 @@ class ForceOutput:
                   f"request {age * 1e3:.1f} ms old" if not age <= lim.timeout else "")
         if reason:
             out[:] = 0.0
-            self._ramp[:] = 0.0
             self.zero_reason = reason
             self.energy = max(self.energy, 0.0)  # nothing rendered: nothing owed
             return out
@@ -135,30 +133,30 @@ class ForceOutput:
         if norm > lim.max_force:
             k = lim.max_force / norm
             tx, ty, tz = tx * k, ty * k, tz * k
-        # no step: move toward the target at max_rate (the first tick of all stays at zero)
+        vx, vy, vz = float(velocity[0]), float(velocity[1]), float(velocity[2])
+        if lim.damping > 0:
+            tx, ty, tz = tx - lim.damping * vx, ty - lim.damping * vy, tz - lim.damping * vz
+        if lim.passivity and dt > 0:
+            # passivity controller: the damping along -v that leaves no energy generated
+            vv = vx * vx + vy * vy + vz * vz
+            trial = self.energy - (tx * vx + ty * vy + tz * vz) * dt
+            if trial < 0 and vv > 1e-12:
+                alpha = -trial / (dt * vv)
+                tx, ty, tz = tx - alpha * vx, ty - alpha * vy, tz - alpha * vz
+        norm = math.sqrt(tx * tx + ty * ty + tz * tz)
+        if norm > lim.max_force:
+            k = lim.max_force / norm
+            tx, ty, tz = tx * k, ty * k, tz * k
+        # no step: the rendered force moves toward all of that at max_rate (the first tick
+        # of all stays at zero); what the rate holds back of the passivity controller's
+        # damping stays in the energy account and is dissipated in the next ticks
         step = lim.max_rate * dt
-        ramp = self._ramp
-        dx, dy, dz = tx - ramp[0], ty - ramp[1], tz - ramp[2]
+        dx, dy, dz = tx - out[0], ty - out[1], tz - out[2]
         d = math.sqrt(dx * dx + dy * dy + dz * dz)
         if d > step:
             k = step / d if d > 0 else 0.0
             dx, dy, dz = dx * k, dy * k, dz * k
-        fx, fy, fz = ramp[0] + dx, ramp[1] + dy, ramp[2] + dz
-        ramp[0], ramp[1], ramp[2] = fx, fy, fz
-        vx, vy, vz = float(velocity[0]), float(velocity[1]), float(velocity[2])
-        if lim.damping > 0:
-            fx, fy, fz = fx - lim.damping * vx, fy - lim.damping * vy, fz - lim.damping * vz
-        if lim.passivity and dt > 0:
-            # passivity controller: the damping along -v that leaves no energy generated
-            vv = vx * vx + vy * vy + vz * vz
-            trial = self.energy - (fx * vx + fy * vy + fz * vz) * dt
-            if trial < 0 and vv > 1e-12:
-                alpha = -trial / (dt * vv)
-                fx, fy, fz = fx - alpha * vx, fy - alpha * vy, fz - alpha * vz
-        norm = math.sqrt(fx * fx + fy * fy + fz * fz)
-        if norm > lim.max_force:
-            k = lim.max_force / norm
-            fx, fy, fz = fx * k, fy * k, fz * k
+        fx, fy, fz = out[0] + dx, out[1] + dy, out[2] + dz
         if dt > 0:
             # passivity observer: the energy taken from the hand, with what was rendered
             self.energy -= (fx * vx + fy * vy + fz * vz) * dt
