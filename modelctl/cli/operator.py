@@ -81,6 +81,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     f.add_argument("--fault-cut", default=None, metavar="AT,FOR",
                    help="cut the link AT s after the start for FOR s")
     f.add_argument("--fault-seed", type=positive_int, default=1, metavar="N")
+    p.add_argument("--feedback", action="store_true",
+                   help="render the force the arm's station sends (its session runs with "
+                   "--feedback) on this station's master, within this station's own limits")
+    p.add_argument("--force-timeout", type=finite_float, default=0.1, metavar="S",
+                   help="with --feedback: a force older than S is dropped (default 0.1 s, "
+                   "the arm's hold timeout: the link's delay, not the loop's)")
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.add_argument("--json", action="store_true", help="print the station's summary as JSON")
     p.set_defaults(run=run)
@@ -113,13 +119,20 @@ def fault_plan(args: argparse.Namespace) -> Any:
 
 
 def open_operator_master(spec: str, clock: Any, urdf: Path | None, scene: Path | None,
-                         seed: int) -> tuple[Any, Any]:
-    """The master of the station and, for the scripted operator, its task mirror."""
+                         seed: int, force: Any = None) -> tuple[Any, Any]:
+    """The master of the station and, for the scripted operator, its task mirror;
+    ``force`` (``ForceLimits``): its force output, for masters that have one."""
     from hardware.masters import open_master
     from hardware.masters.sim_omni import SimOmni
 
     if spec != "scripted":
-        return open_master(spec, clock=clock), None
+        kind = spec.partition(":")[0]
+        master = open_master(spec, clock=clock,
+                             **({"force": force} if force is not None and kind == "omni"
+                                else {}))
+        if force is not None and isinstance(master, SimOmni):
+            master.enable_force(force)
+        return master, None
     from modelctl.config import load_config
     from modelctl.model import RobotModel
     from modelctl.operator.scripted import ScriptedOperator
@@ -136,7 +149,10 @@ def open_operator_master(spec: str, clock: Any, urdf: Path | None, scene: Path |
         raise InputError(f"--scene {scene_file}: no such file; the scripted operator needs "
                          "the scene of the arm's station")
     task = TaskState(Scene.load(scene_file, table.height if table is not None else 0.0))
-    return ScriptedOperator(SimOmni(clock), clock, task, seed=seed), task
+    hand = SimOmni(clock)
+    if force is not None:
+        hand.enable_force(force)
+    return ScriptedOperator(hand, clock, task, seed=seed), task
 
 
 def run(args: argparse.Namespace) -> int:
@@ -157,14 +173,23 @@ def run(args: argparse.Namespace) -> int:
     link = LinkOptions(parse_endpoint(args.connect, "--connect"), listen=False, tls=tls,
                        prefix=args.key)
     clock = RealClock()
-    master, task = open_operator_master(args.master, clock, args.urdf, args.scene, args.seed)
+    force = None
+    if args.feedback:
+        from hardware.masters.force import ForceLimits
+
+        if not args.force_timeout > 0:
+            raise InputError("--force-timeout must be a positive number of seconds")
+        force = ForceLimits(timeout=args.force_timeout)
+    master, task = open_operator_master(args.master, clock, args.urdf, args.scene, args.seed,
+                                        force)
     log = capture_zenoh_log()          # Zenoh logs on descriptor 1: keep stdout the result's
     progress = None if args.quiet or args.json else _Progress()
     try:
         station = OperatorStation(master, link, clock=clock, task=task, rate_hz=args.rate,
                                   faults=plan, on_state=progress,
                                   connect_timeout=args.connect_timeout,
-                                  state_timeout=args.state_timeout, log=log)
+                                  state_timeout=args.state_timeout, log=log,
+                                  render_force=force is not None)
         try:
             why = station.run(args.duration)
         finally:

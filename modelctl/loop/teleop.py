@@ -252,6 +252,7 @@ class TeleopLoop:
             raise Halt("monitor", f"the bus monitor saw an unsafe command: {reason}")
 
     def _force_off(self, reason: str) -> None:
+        self.force[:] = 0.0
         if self.p.feedback is not None:
             with contextlib.suppress(Exception):
                 self.p.master.force_off(reason)

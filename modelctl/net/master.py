@@ -87,6 +87,16 @@ class ZenohMaster:
         self.session = session if session is not None else open_session(link)
         self._sub = self.session.declare_subscriber(link.key("master"), self._on_sample)
 
+    # -- the force channel: the force travels in the arm's state to the operator's station
+    # (the state publisher sends the loop's force); that station's device layer renders it
+    # under its own stale timeout, for the link's delay is not the loop's
+    def render_force(self, force: np.ndarray, t: float) -> None:
+        """Nothing to do here: the state publisher sends the loop's force every cycle."""
+
+    def force_off(self, reason: str) -> None:
+        """Nothing to do here: the loop's force is zero after a halt, and the operator's
+        station zeroes it when states stop coming."""
+
     # -- the subscriber (a Zenoh thread) -------------------------------------------------
     def _on_sample(self, sample: Any) -> None:
         self.callback_priority()

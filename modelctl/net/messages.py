@@ -8,8 +8,10 @@ Two messages cross the link every cycle (little-endian, fixed layouts, :mod:`str
   (``echo_seq``, and ``echo_t_recv``: when it arrived, operator clock). The echo lets the arm
   estimate the clock offset between the two machines (NTP-style, :mod:`.clock_sync`).
 - :class:`ArmState` (arm → operator, key ``<prefix>/arm/state``): what the arm's side
-  measured and decided this cycle (measured and sent joints, cutter tip, verdict, margins,
-  per-station progress, the link's state and figures), with the echo of the newest reading
+  measured and decided this cycle (measured and sent joints, cutter tip, the force the
+  operator's hand is to feel (N, the Omni's device frame; zero without force feedback),
+  verdict, margins, per-station progress, the link's state and figures), with the echo of
+  the newest reading
   it used (``echo_seq``, its ``t_send``, and ``echo_t_recv``: when it arrived, arm clock) and
   its own send time ``t_send`` (arm clock). Read-only: the operator's side only shows it.
 
@@ -33,7 +35,7 @@ from typing import Any
 import numpy as np
 
 #: the version of the layouts below; a message of another version is refused
-VERSION = 1
+VERSION = 2
 #: joints in every reading (the Omni's θ1 … θ6)
 READING_JOINTS = 6
 #: the highest button mask a reading may carry (OpenHaptics reports four buttons)
@@ -141,6 +143,7 @@ class ArmState:
     q_meas: np.ndarray = field(default_factory=lambda: np.zeros(0))
     q_sent: np.ndarray = field(default_factory=lambda: np.zeros(0))
     tip: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    force: np.ndarray = field(default_factory=lambda: np.zeros(3))
     margins: np.ndarray = field(default_factory=lambda: np.zeros(0))
     progress: bytes = b""
     black_cut: bytes = b""
@@ -166,9 +169,9 @@ class StateEncoder:
         if max(nv, nr, ns) > 255:
             raise ValueError("at most 255 joints, rules and stations in a state message")
         self.nv, self.nr, self.ns = nv, nr, ns
-        self.size = _STATE_HEAD.size + 8 * (2 * nv + 3 + nr) + 2 * ns
+        self.size = _STATE_HEAD.size + 8 * (2 * nv + 6 + nr) + 2 * ns
         self.buf = bytearray(self.size)
-        self._arr = struct.Struct(f"<{2 * nv + 3 + nr}d")
+        self._arr = struct.Struct(f"<{2 * nv + 6 + nr}d")
         self._bytes = struct.Struct(f"<{ns}s{ns}s")
 
     def encode(self, s: ArmState) -> bytes:
@@ -178,7 +181,7 @@ class StateEncoder:
                               s.echo_seq, s.echo_t_send, s.echo_t_recv, s.delay, s.jitter,
                               s.offset, s.unsafe_commands, s.holds, s.dropped, s.refused)
         off = _STATE_HEAD.size
-        self._arr.pack_into(self.buf, off, *s.q_meas, *s.q_sent, *s.tip, *s.margins)
+        self._arr.pack_into(self.buf, off, *s.q_meas, *s.q_sent, *s.tip, *s.force, *s.margins)
         off += self._arr.size
         self._bytes.pack_into(self.buf, off, s.progress, s.black_cut)
         return bytes(self.buf)
@@ -196,13 +199,16 @@ def decode_state(data: bytes) -> ArmState:
     if version != VERSION:
         raise MessageError(f"arm state of version {version}; this station speaks version "
                            f"{VERSION}: run the same modelctl on both stations")
-    n = 2 * nv + 3 + nr
+    n = 2 * nv + 6 + nr
     size = _STATE_HEAD.size + 8 * n + 2 * ns
     if len(data) != size:
         raise MessageError(f"arm state of {len(data)} bytes; its header says {size}")
     off = _STATE_HEAD.size
     arr = np.frombuffer(data, dtype="<f8", count=n, offset=off).astype(float)
     off += 8 * n
+    force = arr[2 * nv + 3:2 * nv + 6]
+    if not np.isfinite(force).all():
+        raise MessageError("arm state with a non-finite force")
     progress = bytes(data[off:off + ns])
     black = bytes(data[off + ns:off + 2 * ns])
     link = (flags >> 4) & 0x3
@@ -210,7 +216,7 @@ def decode_state(data: bytes) -> ArmState:
                     echo_t_send, echo_t_recv, delay, jitter, offset,
                     unsafe, holds, dropped, refused,
                     q_meas=arr[:nv], q_sent=arr[nv:2 * nv], tip=arr[2 * nv:2 * nv + 3],
-                    margins=arr[2 * nv + 3:], progress=progress, black_cut=black)
+                    force=force, margins=arr[2 * nv + 6:], progress=progress, black_cut=black)
 
 
 def encode_json(obj: dict[str, Any]) -> bytes:

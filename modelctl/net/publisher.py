@@ -97,13 +97,19 @@ class OperatorStation:
                  faults: FaultPlan | None = None, session: Any = None,
                  on_state: Callable[[ArmState], None] | None = None,
                  connect_timeout: float | None = None, state_timeout: float | None = None,
-                 log: Any = None) -> None:
+                 log: Any = None, render_force: bool = False) -> None:
         import zenoh
 
         for name, v in (("connect_timeout", connect_timeout), ("state_timeout", state_timeout)):
             if v is not None and not 0 < v < 1e6:
                 raise InputError(f"--{name.replace('_', '-')} {v:g} must be a positive number "
                                  "of seconds")
+        #: the master's force channel, when the station renders the arm's force
+        render = getattr(master, "render_force", None) if render_force else None
+        if render_force and render is None:
+            raise InputError("--feedback: this station's master has no force output; use "
+                             "--master omni or scripted")
+        self._render = render
         self.connect_timeout = connect_timeout
         self.state_timeout = state_timeout
         self.log = log
@@ -180,6 +186,10 @@ class OperatorStation:
         self._echo_seq, self._echo_t = st.seq, now
         if self.task is not None:
             mirror_progress(self.task, st.progress, st.black_cut)
+        if self._render is not None:
+            # the arm's force, stamped with its arrival: this station's device layer drops
+            # it after its own timeout (the link's delay is not the loop's)
+            self._render(st.force, now)
         observe = getattr(self.master, "observe", None)
         if observe is not None:
             observe(now, st.tip)

@@ -65,7 +65,7 @@ class StatePublisher:
         self._enc = StateEncoder(loop.nv, len(names), len(stations))
         self._state = ArmState(0, 0.0, 0.0, 0, 0, 0, 0, -1, math.nan, math.nan, math.nan,
                                math.nan, math.nan, 0, 0, 0, 0, q_meas=loop.q_meas,
-                               q_sent=loop.q_sent, tip=loop.tip,
+                               q_sent=loop.q_sent, tip=loop.tip, force=loop.force,
                                margins=np.full(len(names), math.nan),
                                progress=bytes(len(stations)), black_cut=bytes(len(stations)))
         self._info = encode_json({

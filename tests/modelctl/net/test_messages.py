@@ -14,6 +14,7 @@ from modelctl.net.faults import FaultPlan, FaultShim
 from modelctl.net.messages import (
     READING_SIZE,
     RED_CUT,
+    VERSION,
     ArmState,
     MessageError,
     StateEncoder,
@@ -42,7 +43,8 @@ def test_reading_round_trip(seq: int, t: float, j: list[float], b: int, es: int,
 
 def test_bad_readings_are_refused() -> None:
     good = encode_reading(1, 0.5, np.zeros(6), 2)
-    for bad in (good[:-1], good + b"\0", b"XX" + good[2:], good[:2] + b"\x02" + good[3:],
+    other_version = good[:2] + bytes([VERSION + 1]) + good[3:]
+    for bad in (good[:-1], good + b"\0", b"XX" + good[2:], other_version,
                 encode_reading(1, math.nan, np.zeros(6), 2),
                 encode_reading(1, 0.5, np.array([0, 0, math.inf, 0, 0, 0.0]), 2),
                 encode_reading(1, 0.5, np.zeros(6), 16),
@@ -58,6 +60,7 @@ def test_state_round_trip_and_the_task_mirror() -> None:
     enc = StateEncoder(5, 4, 3)
     s = ArmState(7, 1.25, 3.5, 350, 2, 0b101, 1, 9, 1.0, 1.1, 0.002, 0.0005, -0.3, 0, 2, 5, 1,
                  q_meas=np.arange(5.0), q_sent=np.arange(5.0) + 1, tip=np.array([.1, .2, .3]),
+                 force=np.array([0.5, -1.25, 0.0]),
                  margins=np.array([.01, .02, math.nan, .04]),
                  progress=bytes([RED_CUT, 0, 2 | 8]), black_cut=bytes([0, 0b10, 0]))
     d = decode_state(enc.encode(s))
@@ -66,8 +69,12 @@ def test_state_round_trip_and_the_task_mirror() -> None:
     assert d.engaged and not d.holding and d.link_state == "fresh"
     assert d.q_sent.tolist() == [1, 2, 3, 4, 5] and d.tip.tolist() == [.1, .2, .3]
     assert np.isnan(d.margins[2]) and d.margins[3] == .04
+    assert d.force.tolist() == [0.5, -1.25, 0.0]
     with pytest.raises(MessageError):
         decode_state(enc.encode(s)[:-1])
+    s.force = np.array([math.nan, 0.0, 0.0])          # a force that is not a number
+    with pytest.raises(MessageError, match="force"):
+        decode_state(enc.encode(s))
     scene = Scene.load(__import__("modelctl.resources", fromlist=["x"]).shipped_urdf(
         "schunk_5dof.urdf").with_suffix(".scene.toml"), 0.0)
     task = TaskState(scene)
