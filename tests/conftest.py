@@ -37,6 +37,7 @@ def urdf_dir() -> Path:
 #: (``make test``) they all run one after the other on one worker, so that no two of them
 #: compete for the machine and each has a core beside the other worker's ordinary tests
 REAL_CLOCK = ("hardware/powercube/", "hardware/loopcan/", "hardware/masters/test_omni.py",
+              "hardware/masters/test_omni_session.py",
               "modelctl/net/", "modelctl/loop/", "modelctl/monitor/test_process.py",
               "modelctl/monitor/test_monitor.py", "modelctl/cli/test_monitor.py",
               "modelctl/cli/test_view.py", "modelctl/view/", "modelctl/experiment/test_resume.py",

@@ -45,7 +45,7 @@ class StylusMap:
         self.J = np.zeros((3, 3))
         self.J_inv_T = np.zeros((3, 3))
         self.A_pinv = np.zeros((3, nv))
-        self._A_last = np.full((nv, 3), np.nan)
+        self._A_last = b""
         self.min_factor = min_factor
         self.geometry = geometry
         #: whether the last :meth:`update` gave usable maps, and why not
@@ -66,7 +66,7 @@ class StylusMap:
             self.ok, self.why_not = False, "the strategy declines at this reading"
             return False
         g = self.geometry
-        t1, t2, t3 = (float(x) for x in master.joints[:3])
+        t1, t2, t3 = master.joints[:3].tolist()
         reach = (g.L1 * math.cos(t2) + g.L2 * math.sin(t3)) / (g.L1 + g.L2)
         fold = math.cos(t2 - t3)
         if not (abs(reach) >= self.min_factor and abs(fold) >= self.min_factor):
@@ -76,9 +76,10 @@ class StylusMap:
             return False
         J = jacobian_scalar(t1, t2, t3, self.J, g)
         _inverse_transpose(J, self.J_inv_T)
-        if not np.array_equal(self.A_arm, self._A_last):   # PPC: the same every cycle
+        key = self.A_arm.tobytes()
+        if key != self._A_last:                  # PPC: the same every cycle
             self.A_pinv[:] = np.linalg.pinv(self.A_arm)
-            self._A_last[:] = self.A_arm
+            self._A_last = key
         self.ok, self.why_not = True, ""
         return True
 
@@ -104,14 +105,10 @@ class StylusMap:
 
 def _inverse_transpose(J: np.ndarray, out: np.ndarray) -> np.ndarray:
     """``out`` = J⁻ᵀ of a 3 × 3 matrix by its cofactors (J⁻ᵀ = cof(J) / det J)."""
-    a, b, c = J[0]
-    d, e, f = J[1]
-    g, h, i = J[2]
+    (a, b, c), (d, e, f), (g, h, i) = J.tolist()     # floats: cheaper than indexing
     ca, cb, cc = e * i - f * h, f * g - d * i, d * h - e * g
-    det = a * ca + b * cb + c * cc
-    out[0, 0], out[0, 1], out[0, 2] = ca / det, cb / det, cc / det
-    out[1, 0], out[1, 1], out[1, 2] = (c * h - b * i) / det, (a * i - c * g) / det, \
-        (b * g - a * h) / det
-    out[2, 0], out[2, 1], out[2, 2] = (b * f - c * e) / det, (c * d - a * f) / det, \
-        (a * e - b * d) / det
+    r = 1.0 / (a * ca + b * cb + c * cc)
+    out[:] = ((ca * r, cb * r, cc * r),
+              ((c * h - b * i) * r, (a * i - c * g) * r, (b * g - a * h) * r),
+              ((b * f - c * e) * r, (c * d - a * f) * r, (a * e - b * d) * r))
     return out

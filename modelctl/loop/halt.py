@@ -5,8 +5,8 @@ from __future__ import annotations
 
 class Halt(Exception):  # noqa: N818  (a stop, not an error class)
     """The loop halted the arm. ``cause`` is a short machine-readable code (``stale_master``,
-    ``bad_master``, ``driver``, ``tracking``, ``deadline``, ``monitor``, ``interrupted``,
-    ``error``); the message is one line naming what happened."""
+    ``bad_master``, ``master_error``, ``driver``, ``tracking``, ``deadline``, ``monitor``,
+    ``interrupted``, ``error``); the message is one line naming what happened."""
 
     def __init__(self, cause: str, message: str) -> None:
         super().__init__(message)

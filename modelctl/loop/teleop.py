@@ -315,7 +315,10 @@ class TeleopLoop:
         p = self.p
         c0 = time.perf_counter()
         t = p.clock.now()
-        ms = p.master.read()
+        try:
+            ms = p.master.read()
+        except DeviceError as exc:      # the master failed: halt now, nothing to ask the bus
+            raise Halt("master_error", f"master: {exc}") from None
         joints = ms.joints
         if joints.shape != (self._master_n,) or not np.isfinite(joints).all():
             raise Halt("bad_master", f"master reading {np.asarray(joints).tolist()} is not "

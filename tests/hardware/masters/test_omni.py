@@ -1,20 +1,10 @@
-"""The Omni master against a fake ``pyOpenHaptics`` (the real one needs libHD.so and a device).
-
-The fake has the functions and the threading of the real wrapper (device-facts §4.5):
-``hd_device.HapticDevice(callback=…, device_name=…, scheduler_type=…)`` starts a scheduler
-thread that calls the callback (made by ``hd_callback.hd_callback``) every ≈ 0.2 ms until
-``close()`` stops the scheduler and disables the device; ``hd.get_joints()`` and
-``hd.get_gimbals()`` return ctypes ``c_double * 3`` arrays, ``hd.get_buttons()`` an int.
-(In the tearing test the gimbals come as a sequence that yields the GIL on every read.)
-"""
+"""The Omni master against a fake ``pyOpenHaptics`` (the real one needs libHD.so and a device;
+the fake, with the wrapper's functions and threading, is ``fake_openhaptics.py``)."""
 
 from __future__ import annotations
 
-import ctypes
 import sys
-import threading
 import time
-import types
 
 import numpy as np
 import pytest
@@ -23,123 +13,7 @@ from hardware.masters import MasterError, MasterInputError, MasterUnavailableErr
 from hardware.masters.force import ForceLimits
 from hardware.masters.omni import import_openhaptics
 from modelctl.seams import CUT, DEADMAN, DeviceError, Master
-
-Vec3 = ctypes.c_double * 3
-
-
-class YieldingVec:
-    """Three angles whose every element read gives the other threads a turn (time.sleep(0)),
-    so that a copy of a reading that is not under the lock would be torn."""
-
-    def __init__(self, values: list[float]) -> None:
-        self.values = list(values)
-
-    def __getitem__(self, i: int) -> float:
-        time.sleep(0)
-        return self.values[i]
-
-
-class FakeDevice:
-    """The device's state, advanced by the scheduler thread once per servo tick."""
-
-    def __init__(self) -> None:
-        self.tick = 0
-        self.joints = [0.0, 0.0, 0.0]
-        self.gimbals = [0.0, 0.0, 0.0]
-        self.buttons = 0
-        self.pattern = False          # every tick k: all six angles = k, buttons = k & 3
-        self.fail_after: int | None = None
-        self.calls: list[str] = []
-        self.schedule = True          # False: the scheduler never calls back
-        self.handle: int | None = 0
-        self.raise_on_open: Exception | None = None
-        self.forces: list[tuple[float, float, float]] = []   # every HD_CURRENT_FORCE written
-
-    def advance(self) -> None:
-        self.tick += 1
-        if self.pattern:
-            k = float(self.tick)
-            self.joints = [k, k, k]
-            self.gimbals = [k, k, k]
-            self.buttons = self.tick & 3
-
-
-def make_fake(dev: FakeDevice) -> dict[str, types.ModuleType]:
-    pkg = types.ModuleType("pyOpenHaptics")
-    hd = types.ModuleType("pyOpenHaptics.hd")
-    hd_device = types.ModuleType("pyOpenHaptics.hd_device")
-    hd_callback = types.ModuleType("pyOpenHaptics.hd_callback")
-    hd.HD_BAD_HANDLE = 0xFFFFFFFF
-    hd.HD_FORCE_RAMPING = 0x4010
-    hd._lib_hd = types.SimpleNamespace(
-        hdEnable=lambda code: dev.calls.append(f"hdEnable {code:#x}"))
-
-    def check() -> None:
-        if dev.fail_after is not None and dev.tick > dev.fail_after:
-            raise RuntimeError("HD_COMM_ERROR\n  device unplugged")
-
-    def get_joints():
-        check()
-        return Vec3(*dev.joints)
-
-    def get_gimbals():
-        return YieldingVec(dev.gimbals) if dev.pattern else Vec3(*dev.gimbals)
-
-    def get_buttons():
-        return dev.buttons
-
-    def set_force(f):
-        assert len(f) == 3 and all(isinstance(x, float) for x in f)
-        dev.forces.append(tuple(f))
-
-    def stop_scheduler():
-        dev.calls.append("stop_scheduler")
-        dev.stop.set()
-        dev.thread.join(timeout=2.0)
-
-    def close_device(handle):
-        dev.calls.append(f"close_device {handle}")
-
-    hd.get_joints, hd.get_gimbals, hd.get_buttons = get_joints, get_gimbals, get_buttons
-    hd.set_force = set_force
-    hd.stop_scheduler, hd.close_device = stop_scheduler, close_device
-
-    def decorator(fn):
-        def wrapped():
-            fn()
-            return 1                                         # HD_CALLBACK_CONTINUE
-        wrapped.decorated = True
-        return wrapped
-
-    hd_callback.hd_callback = decorator
-
-    class HapticDevice:
-        def __init__(self, callback, device_name="Default Device", scheduler_type="async"):
-            dev.calls.append(f"open {device_name} {scheduler_type}")
-            assert getattr(callback, "decorated", False), "the callback must be hd_callback'd"
-            if dev.raise_on_open is not None:
-                raise dev.raise_on_open
-            self.id = dev.handle
-            dev.stop = threading.Event()
-
-            def scheduler():
-                while not dev.stop.is_set():
-                    dev.advance()
-                    if dev.schedule:
-                        callback()
-                    time.sleep(0.0002)
-
-            dev.thread = threading.Thread(target=scheduler, daemon=True)
-            dev.thread.start()
-
-        def close(self):
-            hd.stop_scheduler()
-            hd.close_device(self.id)
-
-    hd_device.HapticDevice = HapticDevice
-    pkg.hd, pkg.hd_device, pkg.hd_callback = hd, hd_device, hd_callback
-    return {"pyOpenHaptics": pkg, "pyOpenHaptics.hd": hd,
-            "pyOpenHaptics.hd_device": hd_device, "pyOpenHaptics.hd_callback": hd_callback}
+from tests.hardware.masters.fake_openhaptics import FakeDevice, make_fake
 
 
 class TickClock:

@@ -10,7 +10,7 @@ import pytest
 
 from hardware.powercube import protocol as p
 from modelctl.loop.session import SessionOptions, build_session
-from modelctl.seams import DEADMAN, MasterState
+from modelctl.seams import DEADMAN, DeviceError, MasterState
 
 
 class FaultyMaster:
@@ -34,6 +34,8 @@ class FaultyMaster:
                 s.time = now - 0.5
             elif self.fault == "nan":
                 s.joints[1] = np.nan
+            elif self.fault == "error":
+                raise DeviceError("Phantom Omni 'Default Device': reading the device failed")
         return s
 
     def close(self) -> None:
@@ -52,6 +54,16 @@ def test_bad_master_input_halts(fault, cause, words):
         summary = s.run()
         assert s.sim.sim.wait_for(lambda sim: sim.all_halted())
     assert summary["halt"]["cause"] == cause and words in summary["halt"]["message"]
+
+
+def test_a_failing_master_halts_at_once_and_says_it_was_the_master():
+    with session() as s:
+        s.loop.p.master = FaultyMaster(s.clock, 1.0, "error")
+        summary = s.run()
+        assert s.sim.sim.wait_for(lambda sim: sim.all_halted())
+    assert summary["halt"]["cause"] == "master_error"
+    assert summary["halt"]["message"].startswith("master: Phantom Omni")
+    assert summary["duration_s"] < 1.1
     assert 0.9 < summary["duration_s"] < 1.2
     assert "\n" not in summary["halt"]["message"]
 
