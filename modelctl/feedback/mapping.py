@@ -96,6 +96,12 @@ class StylusMap:
         out /= norm
         return norm
 
+    def arm_motion(self, force: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """``out`` = the arm's joint motion (rad per m of stylus motion, scaled by the
+        force's N) for the stylus moving along ``force``: A_arm J⁻¹ F."""
+        np.dot(self.A_arm, self.J_inv_T.T @ force, out=out)
+        return out
+
     def displacement(self, dq: np.ndarray, out: np.ndarray) -> np.ndarray:
         """``out`` = the stylus displacement (m) that stands for the arm's joint
         displacement ``dq``."""

@@ -17,11 +17,18 @@ last (temporary file, then rename): a run folder without it is a session that di
   or ``released`` while the deadman is up and the arm holds);
 - ``sent_q1`` …: the configuration sent to the arm; ``measured_q1`` …: the arm's measured
   position (reported with the cycle's acknowledgements, i.e. before the step);
-- ``margin_<rule>``: every guard rule's margin (m or rad; negative = violated);
+- ``margin_<rule>``: every guard rule's margin (m or rad; negative = violated) of the
+  command it judged; where it refused that command (``rejected_*``, ``held_*``) the arm was
+  sent the configuration it had, whose margins are those of the last command sent (the
+  summary's ``min_sent_margin``; ``modelctl plot``'s clearances);
 - ``tip_x``, ``tip_y``, ``tip_z``: the measured cutter tip;
 - ``force_x``, ``force_y``, ``force_z``: the force the master rendered on the operator's
   hand, N, in the Omni's device frame of the stylus tip (x right, y up, z toward the user),
   as its device layer reported it after the cycle (0 without force feedback);
+- ``push_x``, ``push_y``, ``push_z``: that force as the arm feels it, N, in the world frame
+  at the cutter tip: its magnitude, along the way the tip would move if the hand gave way
+  to it (the stylus motion along the force, through the strategy's map, moved to the tip;
+  the 3D view's arrow);
 - ``compute_us``: the cycle's compute time (master read to the command handed to the bus).
 """
 

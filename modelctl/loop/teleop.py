@@ -116,6 +116,10 @@ class TeleopLoop:
         #: the force asked of the master this cycle and the one it rendered (N, device frame)
         self.force = np.zeros(3)
         self.rendered = np.zeros(3)
+        #: the rendered force as the arm feels it: N, world frame, at the cutter tip
+        self.push = np.zeros(3)
+        self._push_dq = np.zeros(self.nv)
+        self._push_q = np.zeros(self.nv)
         self._force_cycles = 0
         self._force_max = 0.0
         self._lower = np.array(m.lower if parts.lower is None else parts.lower, dtype=float)
@@ -138,6 +142,7 @@ class TeleopLoop:
         self.end_reason: str | None = None
         #: the smallest margin every rule had over the session (fmin ignores a NaN margin)
         self._min_margin = np.full(len(names), np.inf)
+        self._min_sent = np.full(len(names), np.inf)
         self._obstacle_margins = np.zeros(len(self._obstacles))
         self._err = np.zeros(nv)
         self.cuts = 0
@@ -395,6 +400,8 @@ class TeleopLoop:
                 np.take(margins, self._obstacles, out=self._obstacle_margins)
                 slave.clearance = float(self._obstacle_margins.min())
             np.fmin(self._min_margin, margins, out=self._min_margin)
+            if verdict.status is Status.ACCEPTED or verdict.status is Status.PROJECTED:
+                np.fmin(self._min_sent, margins, out=self._min_sent)
         self._tip()
         if p.feedback is not None:
             self._feedback(ms, slave, strat, verdict, t, dt)
@@ -422,6 +429,26 @@ class TeleopLoop:
         if n > 0.0:
             self._force_cycles += 1
             self._force_max = max(self._force_max, n)
+            self._push(n)
+        else:
+            self.push[:] = 0.0
+
+    def _push(self, n: float) -> None:
+        """:attr:`push`: the tip's motion for a stylus step along the rendered force (the
+        feedback law's latest maps), by a finite difference of the compiled tip."""
+        dq = self.p.feedback.map.arm_motion(self.rendered, self._push_dq)
+        size = float(np.linalg.norm(dq))
+        if not size > 1e-12:
+            self.push[:] = 0.0
+            return
+        eps = 1e-4 / size                     # a 0.1 mrad joint step
+        np.multiply(dq, eps, out=self._push_q)
+        self._push_q += self.q_meas
+        moved = self._tip_points.evaluate(self._push_q)[0]
+        np.subtract(moved, self.tip, out=self.push)
+        d = float(np.linalg.norm(self.push))
+        if d > 0.0:
+            self.push *= n / d
 
     def _tip(self) -> None:
         self.tip[:] = self._tip_points.evaluate(self.q_meas)[0]
@@ -482,6 +509,8 @@ class TeleopLoop:
         k += 3
         r[k:k + 3] = self.rendered
         k += 3
+        r[k:k + 3] = self.push
+        k += 3
         r[k] = self._compute_s * 1e6
         log.commit()
 
@@ -495,15 +524,24 @@ class TeleopLoop:
                 *(f"sent_q{i + 1}" for i in range(nv)),
                 *(f"measured_q{i + 1}" for i in range(nv)),
                 *(f"margin_{n}" for n in rule_names), "tip_x", "tip_y", "tip_z",
-                "force_x", "force_y", "force_z", "compute_us"]
+                "force_x", "force_y", "force_z", "push_x", "push_y", "push_z", "compute_us"]
         return cols
 
     # -- the result ---------------------------------------------------------------------
     @property
     def min_guard_margin(self) -> dict[str, float | None]:
-        """Each rule's smallest margin over the session (None: never judged)."""
+        """Each rule's smallest margin over the commands judged, the refused ones included
+        (None: never judged)."""
         names = self.p.guard.verdict.rule_names
         return {n: _finite_or_none(float(m)) for n, m in zip(names, self._min_margin,
+                                                             strict=True)}
+
+    @property
+    def min_sent_margin(self) -> dict[str, float | None]:
+        """Each rule's smallest margin over the commands sent (accepted or projected; None:
+        none sent): the clearances the guard kept."""
+        names = self.p.guard.verdict.rule_names
+        return {n: _finite_or_none(float(m)) for n, m in zip(names, self._min_sent,
                                                              strict=True)}
 
     def summary(self) -> dict[str, Any]:
@@ -533,6 +571,7 @@ class TeleopLoop:
                                                                math.inf))
             if mon is not None else None,
             "min_guard_margin": self.min_guard_margin,
+            "min_sent_margin": self.min_sent_margin,
             "cycle_compute_us": timing["cycle_compute_us"],
             "cycle_critical_us": timing["cycle_critical_us"],
             "cycle_us": timing["cycle_us"],

@@ -28,7 +28,7 @@ class Layout:
         out: dict[str, slice] = {}
         k = 0
         for name, n in (("t", 1), ("status", 1), ("engaged", 1), ("cycles", 1),
-                        ("q_meas", self.nv), ("q_ghost", self.nv), ("tip", 3),
+                        ("q_meas", self.nv), ("q_ghost", self.nv), ("tip", 3), ("push", 3),
                         ("margins", len(self.rule_names)), ("standing", self.n_stations),
                         ("cut", self.n_wires)):
             out[name] = slice(k, k + n)
@@ -51,6 +51,8 @@ class ViewState:
         self.q_meas = d[s["q_meas"]]
         self.q_ghost = d[s["q_ghost"]]
         self.tip = d[s["tip"]]
+        #: the force feedback as the arm feels it (N, world, at the tip; zero: none)
+        self.push = d[s["push"]]
         self.margins = d[s["margins"]]
         self.standing = d[s["standing"]]
         self.cut = d[s["cut"]]

@@ -76,6 +76,7 @@ class LiveFeed:
         s.q_meas[:] = loop.q_meas
         s.q_ghost[:] = loop.q_cmd if loop.engaged else loop.q_sent
         s.tip[:] = loop.tip
+        s.push[:] = loop.push
         if loop.engaged:
             s.margins[:] = loop.p.guard.verdict.margins
         else:

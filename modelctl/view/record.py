@@ -66,6 +66,13 @@ class RunRecord:
     def tip(self) -> np.ndarray:
         return np.column_stack([self.data["tip_x"], self.data["tip_y"], self.data["tip_z"]])
 
+    @property
+    def push(self) -> np.ndarray:
+        """(cycles, 3): the force feedback at the tip (zeros in a log from before it)."""
+        if "push_x" not in self.data:
+            return np.zeros((self.cycles, 3))
+        return np.column_stack([self.data["push_x"], self.data["push_y"], self.data["push_z"]])
+
     @classmethod
     def load(cls, folder: str | Path) -> RunRecord:
         folder = Path(folder)

@@ -74,6 +74,7 @@ class Replay:
         self._sent = r.group("sent_q")
         self._cmd = r.group("smoothed_q")
         self._tip = r.tip
+        self._push = r.push
         self._margins = r.margins
         self._engaged = r.data["engaged"]
         self._level = verdict_level(r.status)
@@ -102,6 +103,7 @@ class Replay:
         s.q_meas[:] = self._meas[k]
         s.q_ghost[:] = self._cmd[k] if engaged and self._cmd.shape[1] else self._sent[k]
         s.tip[:] = self._tip[k]
+        s.push[:] = self._push[k]
         s.margins[:] = self._margins[k]
         s.standing[:] = self._knock_t > t
         s.cut[:] = self._cut_t <= t

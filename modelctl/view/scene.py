@@ -39,6 +39,9 @@ PLATE_COLOUR = (170, 175, 190)
 RED_WIRE = (220, 20, 20)
 BLACK_WIRE = (25, 25, 25)
 TRAIL_COLOUR = (120, 40, 200)
+FORCE_COLOUR = (230, 0, 150)
+#: the force arrow's length per newton of force feedback, m (2 N: 10 cm)
+ARROW_M_PER_N = 0.05
 #: points kept in the cutter tip's trail (20 per chunk)
 TRAIL_POINTS = 600
 #: the gap drawn in a cut wire, m
@@ -170,6 +173,10 @@ class ArmScene:
         self.tip_handle = sc.add_icosphere("/tip", radius=0.006, color=TRAIL_COLOUR,
                                            subdivisions=1, cast_shadow=False)
         self.trail = Trail(sc, "/trail", TRAIL_COLOUR, chunk=20, chunks=TRAIL_POINTS // 20 - 1)
+        # the force feedback at the tip: an arrow along the way it pulls the tip
+        self.force_arrow = self._arrow(np.zeros(3), np.array([0.0, 0.0, 1e-3]), False)
+        self.force_label = sc.add_label("/force/label", "", visible=False)
+        self._force_on = True
 
         # the panel: what is loaded, the verdict and the guard's figures; display toggles
         n_wires = sum(len(s.wires) for s in scene.stations)
@@ -187,6 +194,7 @@ class ArmScene:
             if self.has_visual:
                 self._toggle("visual geometry", True, lambda v: self.arm.displayVisuals(v))
             self._toggle("guard lines", True, self._show_guard_lines)
+            self._toggle("force feedback arrow", True, self._show_force)
         self._spheres_on = False
         self._guard_on = True
         self.note = gui.add_markdown(f"<small>{self.visual_note}</small>")
@@ -202,6 +210,11 @@ class ArmScene:
         return self.server.scene.add_mesh_simple(name, mesh.vertices, mesh.faces, color=colour,
                                                  visible=visible, cast_shadow=False)
 
+    def _arrow(self, start: np.ndarray, end: np.ndarray, visible: bool) -> Any:
+        return self.server.scene.add_arrows(
+            "/force/arrow", np.array([[start, end]]), FORCE_COLOUR, shaft_radius=0.003,
+            head_radius=0.008, head_length=0.015, visible=visible)
+
     def _toggle(self, label: str, initial: bool, apply: Callable[[bool], None]) -> None:
         """A checkbox that changes only what this scene shows."""
         box = self.server.gui.add_checkbox(label, initial)
@@ -215,6 +228,23 @@ class ArmScene:
 
     def _show_trail(self, on: bool) -> None:
         self.trail.show(on)
+
+    def _show_force(self, on: bool) -> None:
+        self._force_on = on
+        if not on:
+            self.force_arrow.visible = self.force_label.visible = False
+
+    def _draw_force(self, v: ViewState) -> None:
+        """The force feedback as the arm feels it (:attr:`ViewState.push`), at the tip."""
+        n = float(np.linalg.norm(v.push))
+        if not (self._force_on and n > 0.0):
+            self.force_arrow.visible = self.force_label.visible = False
+            return
+        end = v.tip + v.push * ARROW_M_PER_N
+        self.force_arrow = self._arrow(v.tip.copy(), end, True)
+        self.force_label.text = f"{n:.2f} N"
+        self.force_label.position = end
+        self.force_label.visible = True
 
     def _show_guard_lines(self, on: bool) -> None:
         self._guard_on = on
@@ -273,6 +303,7 @@ class ArmScene:
             self.tip_handle.position = v.tip
             self.trail.add(v.tip)
             self._draw_guard(picture)
+            self._draw_force(v)
             for k, (solid, lost) in enumerate(self._station_handles):
                 up = v.standing[k] > 0.5
                 for h in solid:
@@ -321,4 +352,7 @@ class ArmScene:
                     if n.startswith("station:") and math.isfinite(m)]
         if stations:
             lines.append(f"**station margin** {min(stations) * 1000:.1f} mm")
+        push = float(np.linalg.norm(v.push))
+        if push > 0.0:
+            lines.append(f"**force feedback** {push:.2f} N on the stylus")
         return "\n\n".join(lines)

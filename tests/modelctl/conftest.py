@@ -13,9 +13,10 @@ from modelctl.loop.session import SessionOptions, build_session
 @pytest.fixture(scope="session")
 def short_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A run folder of 2 s of loop time (the scripted operator's first probes: the arm
-    moves), written by the real session on the simulated arm."""
+    moves, and near 1.6 s a station's fixture pushes back), written by the real session on
+    the simulated arm with force feedback on."""
     runs = tmp_path_factory.mktemp("runs")
-    with build_session(SessionOptions(duration=2.0, run_dir=runs,
+    with build_session(SessionOptions(duration=2.0, run_dir=runs, feedback=True,
                                       run_name="20261215-060000-ppc-seed0")) as session:
         summary = session.run()
     assert summary["cycles"] > 100

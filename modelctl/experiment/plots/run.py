@@ -4,12 +4,19 @@ or ``modelctl experiment --runs``): four PNG files written into the folder.
 - ``trajectories.png``: per joint, the strategy's command, the smoothed command (eq. 7.2),
   the configuration sent (after the rate limit and the guard) and the measured position,
   over loop time; the commands are drawn only while the deadman holds the arm engaged.
-- ``clearance.png``: the guard's margins over time, in mm: table clearance, self-collision
-  distance and each station's distance, each minus its required margin, so 0 (the red
-  line) is the threshold the guard keeps; cycles in which nothing was judged (the deadman
-  released) are gaps.
+- ``clearance.png``: the clearances of the configuration *sent*, over time, in mm: table
+  clearance, self-collision distance and each station's distance, each minus its required
+  margin, so 0 (the red line) is the threshold the guard keeps. ``cycles.csv`` logs the
+  margins of the command the guard *judged*; where it refused one (rejected, held), the arm
+  was sent the configuration it already had, whose clearances are those of the last
+  command sent (:func:`sent_margins`): the lines carry them, and the refused proposals are
+  marked apart (crosses, below the threshold). Before the first command sent the
+  clearances are unknown (a gap).
 - ``verdicts.png``: a timeline of the guard's verdicts, one lane per kind (accepted,
   projected, rejected, held, released), with the share of cycles of each.
+- ``force.png`` (a log with force columns): the force rendered on the stylus per cycle
+  (N, the device frame: x, y, z and the norm), with the share of cycles that felt one;
+  all zero when force feedback was off.
 - ``speed_function.png``: the BPSC speed function of eq. 6.5 (thesis Figure 6.1, in the
   reading of erratum E7) for the ``[strategy.bpsc]`` settings beside the shipped URDF,
   with its half-speed point and Δθmax; for a BPSC run (the folder's name says
@@ -35,7 +42,12 @@ from modelctl.experiment.atomic import write_atomic
 
 #: this kind writes several PNG files into a folder (``modelctl plot RUN_DIR``)
 WRITES_FOLDER = True
-OUTPUTS = ("trajectories.png", "clearance.png", "verdicts.png", "speed_function.png")
+OUTPUTS = ("trajectories.png", "clearance.png", "verdicts.png", "force.png",
+           "speed_function.png")
+#: the force columns of ``cycles.csv`` (N, the stylus frame; modelctl.loop.runlog)
+FORCE_COLUMNS = ("force_x", "force_y", "force_z")
+#: verdicts whose command was sent (the others: the arm kept the configuration last sent)
+SENT = ("accepted", "projected")
 LANES = ("accepted", "projected", "rejected", "held", "released")
 LANE_COLOURS = {"accepted": "#2ca02c", "projected": "#1f77b4", "rejected": "#d62728",
                 "held": "#ff7f0e", "released": "#7f7f7f"}
@@ -103,12 +115,16 @@ def load_run(folder: Path) -> RunData:
 
 
 def plot(path: Path, out: Path) -> list[Path]:
-    """Write the four PNG files into the folder ``out``; their paths."""
+    """Write the PNG files into the folder ``out`` (``force.png`` only for a log with the
+    force columns); their paths."""
     data = load_run(path)
     figures = {"trajectories.png": trajectories, "clearance.png": clearance,
-               "verdicts.png": verdicts, "speed_function.png": speed_function}
+               "verdicts.png": verdicts, "force.png": force,
+               "speed_function.png": speed_function}
     written = []
     for name in OUTPUTS:
+        if name == "force.png" and not all(c in data for c in FORCE_COLUMNS):
+            continue
         target = out / name
         write_atomic(target, _png(figures[name](data, path)))
         written.append(target)
@@ -159,6 +175,20 @@ def trajectories(data: RunData, folder: Path) -> Figure:
     return fig
 
 
+def sent_margins(margins: np.ndarray, status: list[str]) -> np.ndarray:
+    """The margins of the configuration sent, per cycle, from those of the command judged
+    (``margins``) and the verdicts: a sent command's own (accepted, projected), else the
+    last sent one's (the arm was sent what it had); NaN before the first. Exact for rules
+    of the configuration alone (table, stations, self-collision)."""
+    out = np.full_like(margins, np.nan)
+    last = np.nan
+    for k, st in enumerate(status):
+        if st in SENT:
+            last = margins[k]
+        out[k] = last
+    return out
+
+
 def clearance(data: RunData, folder: Path) -> Figure:
     groups = [("table", ["margin_table"], "table clearance"),
               ("self_collision", ["margin_self_collision"], "self-collision distance"),
@@ -171,25 +201,64 @@ def clearance(data: RunData, folder: Path) -> Figure:
     fig = _figure(12, 2.6 * len(groups) + 0.8)
     axes = fig.subplots(len(groups), 1, sharex=True, squeeze=False)[:, 0]
     t = data.t
+    refused = np.array([lane_of(st) in ("rejected", "held") for st in data.status])
     for ax, (_, cols, title) in zip(axes, groups, strict=True):
         lowest = np.inf
+        refused_low = np.inf
         for c in cols:
             if c not in data:
                 continue
-            y = data.col(c) * 1000.0
+            judged = data.col(c) * 1000.0
+            y = sent_margins(judged, data.status)
             label = c.removeprefix("margin_").removeprefix("station:")
-            ax.plot(t, y, label=label, lw=1.2)
+            (line,) = ax.plot(t, y, label=label, lw=1.2)
             if np.isfinite(y).any():
                 lowest = min(lowest, float(np.nanmin(y)))
+            # the refused proposals that would have crossed the threshold, apart
+            bad = refused & (judged < 0.0)
+            if bad.any():
+                ax.plot(t[bad], judged[bad], "x", ms=4, color=line.get_color(), alpha=0.7)
+                refused_low = min(refused_low, float(np.nanmin(judged[bad])))
         ax.axhline(0.0, color="red", ls="--", lw=1.0, label="threshold (required margin)")
+        if np.isfinite(refused_low):
+            ax.plot([], [], "x", color="black", label="refused proposal (not sent)")
         ax.set_ylabel("margin (mm)")
-        low = f"; smallest {lowest:.1f} mm" if np.isfinite(lowest) else ""
+        low = f"; smallest sent {lowest:.1f} mm" if np.isfinite(lowest) else ""
+        if np.isfinite(refused_low):
+            low += f", refused down to {refused_low:.1f} mm"
         ax.set_title(f"{title} minus its required margin (0 = threshold){low}",
                      fontsize="medium")
-        ax.legend(loc="upper right", fontsize="small", ncols=min(4, len(cols) + 1))
+        ax.legend(loc="upper right", fontsize="small", ncols=min(4, len(cols) + 2))
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("loop time (s)")
-    fig.suptitle(f"Clearances kept by the guard: {folder.name}")
+    fig.suptitle(f"Clearances kept by the guard (configuration sent): {folder.name}")
+    return fig
+
+
+FORCE_COLOURS = {"force_x": "#1f77b4", "force_y": "#2ca02c", "force_z": "#9467bd"}
+
+
+def force(data: RunData, folder: Path) -> Figure:
+    t = data.t
+    f = np.stack([data.col(c) for c in FORCE_COLUMNS], axis=1)
+    norm = np.linalg.norm(f, axis=1)
+    felt = norm > 0
+    fig = _figure(12, 4.2)
+    ax = fig.subplots()
+    for c in FORCE_COLUMNS:
+        ax.plot(t, data.col(c), lw=1.0, color=FORCE_COLOURS[c], label=c.removeprefix("force_"))
+    ax.plot(t, norm, lw=1.6, color="black", label="‖F‖")
+    ax.set_xlabel("loop time (s)")
+    ax.set_ylabel("force on the stylus (N)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize="small", ncols=4)
+    if felt.any():
+        what = (f"felt in {int(felt.sum())} of {len(t)} cycles "
+                f"({100.0 * felt.mean():.1f} %), largest {float(norm.max()):.2f} N")
+    else:
+        what = "no force rendered (force feedback off, or nothing near a boundary)"
+    ax.set_title(f"Force rendered on the master, device frame: {what}", fontsize="medium")
+    fig.suptitle(f"Force feedback: {folder.name}")
     return fig
 
 

@@ -1,4 +1,4 @@
-"""``modelctl plot RUN_DIR``: four PNG files from a short run, each showing data."""
+"""``modelctl plot RUN_DIR``: the PNG files of a short run, each showing data."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from matplotlib import image
 from modelctl.cli import main
 from modelctl.errors import InputError
 from modelctl.experiment.plots import plot_any
-from modelctl.experiment.plots.run import OUTPUTS, lane_of, load_run
+from modelctl.experiment.plots.run import OUTPUTS, lane_of, load_run, sent_margins
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -38,7 +38,16 @@ def _share_of(png, hex_colour, tol=0.02):
     return float(np.mean(np.all(np.abs(pixels - rgb) < tol, axis=-1)))
 
 
-def test_four_pngs_in_the_run_folder_that_show_data(run_dir, capsys):
+@pytest.fixture(scope="module")
+def feedback_dir(tmp_path_factory):
+    runs = tmp_path_factory.mktemp("feedback")
+    assert main(["teleop", "--feedback", "--duration", "5", "--runs", str(runs),
+                 "--quiet"]) == 0
+    (folder,) = runs.iterdir()
+    return folder
+
+
+def test_the_pngs_in_the_run_folder_show_data(run_dir, capsys):
     assert main(["plot", str(run_dir)]) == 0
     out = capsys.readouterr().out
     for name in OUTPUTS:
@@ -53,6 +62,26 @@ def test_four_pngs_in_the_run_folder_that_show_data(run_dir, capsys):
     assert _share_of(run_dir / "verdicts.png", "#7f7f7f") > 0.002
     assert _share_of(run_dir / "speed_function.png", "#1f77b4") > 0.001
     assert _share_of(run_dir / "trajectories.png", "#2ca02c") > 0.002   # sent
+
+
+def test_the_force_rendered_is_drawn(feedback_dir):
+    written = plot_any(feedback_dir)
+    assert feedback_dir / "force.png" in written
+    data = load_run(feedback_dir)
+    assert (np.linalg.norm(np.stack([data.col("force_x"), data.col("force_y"),
+                                     data.col("force_z")], axis=1), axis=1) > 0).sum() > 20
+    assert _share_of(feedback_dir / "force.png", "#000000", tol=0.1) > 0.002   # the norm
+
+
+def test_the_clearances_drawn_are_those_of_what_was_sent():
+    # the guard judged -1.3 mm at a station twice and refused it: the arm kept the
+    # configuration of the last command sent (+2.0 mm), and a projection sent +0.5 mm
+    judged = np.array([np.nan, 4.0, 2.0, -1.3, -1.3, 0.5, -0.2, 3.0])
+    status = ["released", "accepted", "accepted", "rejected_station", "held_infeasible",
+              "projected", "rejected_table", "accepted"]
+    sent = sent_margins(judged, status)
+    np.testing.assert_array_equal(sent, [np.nan, 4.0, 2.0, 2.0, 2.0, 0.5, 0.5, 3.0])
+    assert np.nanmin(sent) >= 0
 
 
 def test_plots_go_to_another_folder_with_out(run_dir, tmp_path):

@@ -56,6 +56,9 @@ def test_a_harmful_replay_is_held_or_projected_and_nothing_unsafe_is_sent(tmp_pa
         assert intervened > 0, counts        # the guard had to step in
         rule = {"dive": "table", "fold": "self_collision"}[kind]
         assert summary["min_guard_margin"][rule] < 0.01
+    # what was sent kept every margin, whatever was refused
+    assert all(m is None or m >= 0 for m in summary["min_sent_margin"].values()), \
+        summary["min_sent_margin"]
     if qp:
         assert not any(k.startswith("held") for k in counts), counts
     assert summary["min_table_clearance_m"] > 0

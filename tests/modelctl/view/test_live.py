@@ -68,7 +68,7 @@ def test_the_feed_drops_states_rather_than_publishing_every_cycle() -> None:
         class FakeLoop:        # the attributes a watcher reads (modelctl/loop/teleop.py)
             t, status, engaged, cycles = 0.0, STATUS_NAMES[0], True, 0
             q_meas = q_cmd = q_sent = np.zeros(2)
-            tip = np.zeros(3)
+            tip = push = np.zeros(3)
 
             class p:  # noqa: N801
                 task = None

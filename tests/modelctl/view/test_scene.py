@@ -25,7 +25,7 @@ from tests.modelctl.conftest import free_port
 #: every control the pages may have: display toggles and the replay's own controls
 DISPLAY = {("checkbox", "sphere model"), ("checkbox", "ghost arm (command)"),
            ("checkbox", "cutter tip trail"), ("checkbox", "guard lines"),
-           ("checkbox", "visual geometry")}
+           ("checkbox", "visual geometry"), ("checkbox", "force feedback arrow")}
 REPLAY = {("slider", "time (s)"), ("button", "play"), ("dropdown", "speed"),
           ("button", "previous held / rejected"), ("button", "next held / rejected")}
 
@@ -97,6 +97,24 @@ def test_the_replay_state_follows_the_log_and_the_events(replay: Replay) -> None
                   else r.group("sent_q")[k])
         np.testing.assert_array_equal(s.q_ghost, expect)
     assert replay.show(1.2) == r.index_at(1.2)
+
+
+def test_the_replay_draws_the_force_feedback_at_the_tip(replay: Replay) -> None:
+    r = replay.record
+    push = r.push
+    felt = np.flatnonzero(np.linalg.norm(push, axis=1) > 0)
+    assert len(felt) > 5                        # the fixture near 1.6 s
+    k = int(felt[len(felt) // 2])
+    s = replay.fill(k)
+    np.testing.assert_array_equal(s.push, push[k])
+    replay.show(float(r.t[k]))
+    scene = replay.scene
+    assert scene.force_arrow.visible and scene.force_label.visible
+    assert scene.force_label.text == f"{np.linalg.norm(push[k]):.2f} N"
+    assert "force feedback" in scene.readout.content
+    quiet = int(np.flatnonzero(np.linalg.norm(push, axis=1) == 0)[0])
+    replay.show(float(r.t[quiet]))
+    assert not scene.force_arrow.visible
 
 
 def _independent_picture(model: RobotModel, scene: ArmScene, q: np.ndarray
