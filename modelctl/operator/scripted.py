@@ -216,6 +216,16 @@ class ScriptedOperator:
     def close(self) -> None:
         self.hand.close()
 
+    # -- the force channel (issue 19): the simulated Omni renders it on the hand --------
+    def render_force(self, force: np.ndarray, t: float) -> None:
+        self.hand.render_force(force, t)
+
+    def force_off(self, reason: str) -> None:
+        self.hand.force_off(reason)
+
+    def rendered_force(self) -> np.ndarray:
+        return self.hand.rendered_force()
+
     @property
     def done(self) -> bool:
         return self.phase == "done"
