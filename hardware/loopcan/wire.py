@@ -12,9 +12,23 @@ frames (replies) for a later time; those frames contend for the wire like any ot
 
 Timing is kept on a nominal schedule (monotonic clock): when the wire's thread wakes up
 late it delivers what is overdue with the times it should have had, so its own wake-up
-latency delays delivery but never stretches the schedule. A handle that does not read
-loses frames once its socket buffer is full (counted in :attr:`Wire.overruns`, as a CAN
-controller's receive overrun): a stalled process can never stall the wire.
+latency delays delivery but never stretches the schedule.
+
+With a ``lookahead`` (s), the wire runs its schedule that far ahead of the clock: a frame
+whose transmission will have ended within ``lookahead`` of now is delivered at once, stamped
+with its end time, and a handle's ``recv`` holds it until then (:class:`~.bus.LoopCanBus`).
+A request and its replies then cost each process one wake-up, not one per frame: a
+control cycle's exchange with five modules (ten frames and five reply latencies) would
+otherwise chain some fifteen wake-ups of two processes, each of which waits for a core on
+a busy machine without real-time priority (``docs/performance.md``, "The wire's
+lookahead"). What this costs in fidelity: a frame that reaches the wire less than
+``lookahead`` before an arbitration already decided contends at the next one instead (it
+is delayed by at most ``lookahead``, never reordered against frames that waited with it);
+stamps, bit times and the arbitration among frames that wait together are exact.
+
+A handle that does not read loses frames once its socket buffer is full (counted in
+:attr:`Wire.overruns`, as a CAN controller's receive overrun): a stalled process can never
+stall the wire.
 """
 
 from __future__ import annotations
@@ -41,6 +55,8 @@ log = logging.getLogger(__name__)
 _EXTENDED_BITS = 24
 #: an error frame: error flag (6) + echo (up to 6) + delimiter (8) + interframe space (3)
 _ERROR_FRAME_BITS = 23
+#: the longest lookahead a wire accepts, s (a handle holds an early frame at most this long)
+MAX_LOOKAHEAD = 0.01
 
 
 class LocalNode(Protocol):
@@ -88,10 +104,15 @@ class Wire:
     """
 
     def __init__(self, channel: str, bitrate: int | None = 1_000_000, *,
-                 nodes: Sequence[LocalNode] = (), backlog: int = 16) -> None:
+                 nodes: Sequence[LocalNode] = (), backlog: int = 16,
+                 lookahead: float = 0.0) -> None:
         if bitrate is not None and not (isinstance(bitrate, int)
                                         and 10_000 <= bitrate <= 1_000_000):
             raise ValueError(f"bit rate {bitrate!r} bit/s: give 10,000 … 1,000,000")
+        if not (math.isfinite(lookahead) and 0.0 <= lookahead <= MAX_LOOKAHEAD):
+            raise ValueError(f"lookahead {lookahead!r} s: give 0 … {MAX_LOOKAHEAD} s")
+        #: how far ahead of the clock the schedule runs, s (see the module docstring)
+        self.lookahead = float(lookahead)
         self.channel = channel
         self.bitrate = bitrate
         self.nodes = list(nodes)
@@ -165,12 +186,13 @@ class Wire:
         ``fileno()`` are watched too and ``on_extra(obj)`` called when one is readable (the
         simulated arm's process watches its parent's pipe this way)."""
         clock = time.monotonic
+        ahead = self.lookahead
         while not self._stop.is_set():
             now = clock()
-            self._advance(now)
+            self._advance(now + ahead)
             if until is not None and until():
                 return
-            wake = self._next_event() - now
+            wake = self._next_event() - ahead - now
             readers: list[object] = [self._listener, self._wake_r, *self._clients, *extra]
             try:
                 ready, _, _ = select.select(readers, (), (), max(0.0, min(wake, 0.5)))
@@ -245,8 +267,9 @@ class Wire:
         return due
 
     def _advance(self, now: float) -> None:
-        """Run the nominal schedule up to ``now``: node frames that fall due join the
-        arbitration, transmissions end and deliver, the next winner starts."""
+        """Run the nominal schedule up to ``now`` (the clock plus the lookahead): node frames
+        that fall due join the arbitration, transmissions end and deliver, the next winner
+        starts."""
         while True:
             for n in self.nodes:
                 while (due := n.next_due()) <= now:

@@ -29,6 +29,14 @@ links), and the gimbal angles get Gaussian noise of ``gimbal_noise`` rad (≈ 1e
 potentiometers) from a seeded :class:`numpy.random.Generator`, one draw per ``read()``: the
 same seed and the same sequence of calls give the same readings.
 
+With motors (:meth:`SimOmni.enable_force`) the device renders the loop's force, and a
+hand that holds the stylus (:meth:`SimOmni.hold`, e.g.
+:class:`modelctl.operator.hand.CompliantHand`) is displaced by it: at each reading the hand
+is advanced under the force rendered at the one before, and its displacement x (m, device
+frame) moves the armature from the pose it was given, by the damped inverse of the §3
+Jacobian (Δθ = Jᵀ (J Jᵀ + λ² I)⁻¹ x, :data:`HAND_DAMPING`), inside the joint ranges.
+Without a hand the pose is exactly the one given, force or not.
+
 Depends only on ``modelctl.seams`` and the pure-numpy ``modelctl.kinematics.omni``.
 """
 
@@ -36,10 +44,18 @@ from __future__ import annotations
 
 import math
 import threading
+from typing import Protocol
 
 import numpy as np
 
-from modelctl.kinematics.omni import THESIS, OmniGeometry, fk, fk_scalar, ik_batch
+from modelctl.kinematics.omni import (
+    THESIS,
+    OmniGeometry,
+    fk,
+    fk_scalar,
+    ik_batch,
+    jacobian_scalar,
+)
 from modelctl.seams import Clock, MasterState
 
 from .errors import MasterInputError
@@ -52,6 +68,19 @@ QUANTUM = 4e-4
 GIMBAL_NOISE = 1e-3
 #: the highest button mask OpenHaptics reports (HD_DEVICE_BUTTON_1 … _4)
 MAX_BUTTONS = 0xF
+#: λ of the damped inverse that turns a hand's displacement into joint angles, m: small
+#: against the Jacobian's entries (about 0.13 m/rad at home), so away from the armature's
+#: singular poses the displacement is followed to within (λ/σ)² ≈ 0.15 %
+HAND_DAMPING = 0.005
+
+
+class Hand(Protocol):
+    """What holds the stylus of a :class:`SimOmni` with motors."""
+
+    def step(self, t: float, force: np.ndarray, intent: tuple[float, float, float]
+             ) -> np.ndarray:
+        """Advance to ``t`` under ``force`` (N, device frame) with the stylus meant to be at
+        ``intent`` (m, device frame); the stylus's displacement from there (m)."""
 
 
 class SimOmni:
@@ -83,6 +112,9 @@ class SimOmni:
         self.force: ForceOutput | None = None
         self._velocity = StylusVelocity()
         self._rendered = np.zeros(3)
+        #: what holds the stylus (:meth:`hold`; None: the pose is the one given)
+        self.hand: Hand | None = None
+        self._J = np.empty((3, 3))
         self.set_joints(theta)
         self.set_buttons(buttons)
 
@@ -210,6 +242,9 @@ class SimOmni:
             j[:] = self._theta
             s.buttons = self._buttons
             s.time = self._clock.now()
+        if self.hand is not None and self.force is not None:   # the force moved the stylus
+            intent = fk_scalar(j[0], j[1], j[2], self.geometry)
+            self._displace(j, self.hand.step(s.time, self._rendered, intent))
         if self.quantum > 0:
             a = j[:3]
             np.divide(a, self.quantum, out=a)
@@ -223,6 +258,42 @@ class SimOmni:
             v = self._velocity.update(s.time, *fk_scalar(j[0], j[1], j[2], self.geometry))
             self._rendered[:] = self.force.tick(s.time, v, s.deadman)
         return s
+
+    def hold(self, hand: Hand | None) -> None:
+        """Let ``hand`` hold the stylus (None: nobody; see the module docstring)."""
+        self.hand = hand
+
+    def _displace(self, j: np.ndarray, x: np.ndarray) -> None:
+        """Move the armature of reading ``j`` by the stylus displacement ``x`` (the damped
+        inverse of the module docstring, in floats), then into the ranges."""
+        x0, x1, x2 = float(x[0]), float(x[1]), float(x[2])
+        if x0 == 0.0 and x1 == 0.0 and x2 == 0.0:
+            return
+        J = jacobian_scalar(j[0], j[1], j[2], self._J, self.geometry)
+        a = J[0]
+        b = J[1]
+        c = J[2]
+        lam = HAND_DAMPING * HAND_DAMPING
+        # A = J Jᵀ + λ² I (symmetric), solved by its cofactors
+        a00 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2] + lam
+        a01 = a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+        a02 = a[0] * c[0] + a[1] * c[1] + a[2] * c[2]
+        a11 = b[0] * b[0] + b[1] * b[1] + b[2] * b[2] + lam
+        a12 = b[0] * c[0] + b[1] * c[1] + b[2] * c[2]
+        a22 = c[0] * c[0] + c[1] * c[1] + c[2] * c[2] + lam
+        c00 = a11 * a22 - a12 * a12
+        c01 = a02 * a12 - a01 * a22
+        c02 = a01 * a12 - a02 * a11
+        c11 = a00 * a22 - a02 * a02
+        c12 = a01 * a02 - a00 * a12
+        c22 = a00 * a11 - a01 * a01
+        det = a00 * c00 + a01 * c01 + a02 * c02
+        y0 = (c00 * x0 + c01 * x1 + c02 * x2) / det
+        y1 = (c01 * x0 + c11 * x1 + c12 * x2) / det
+        y2 = (c02 * x0 + c12 * x1 + c22 * x2) / det
+        for i in range(3):          # Δθ = Jᵀ y
+            j[i] += a[i] * y0 + b[i] * y1 + c[i] * y2
+        self.ranges.clamp(j, out=j)
 
     # -- the force channel (issue 19) ---------------------------------------------------
     def enable_force(self, limits: ForceLimits) -> None:

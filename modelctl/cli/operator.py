@@ -149,9 +149,13 @@ def open_operator_master(spec: str, clock: Any, urdf: Path | None, scene: Path |
         raise InputError(f"--scene {scene_file}: no such file; the scripted operator needs "
                          "the scene of the arm's station")
     task = TaskState(Scene.load(scene_file, table.height if table is not None else 0.0))
+    from modelctl.operator.hand import CompliantHand
+    from modelctl.operator.skill import OperatorSkill
+
     hand = SimOmni(clock)
-    if force is not None:
+    if force is not None:                      # motors, and a grasp the force displaces
         hand.enable_force(force)
+        hand.hold(CompliantHand.from_skill(OperatorSkill()))
     return ScriptedOperator(hand, clock, task, seed=seed), task
 
 

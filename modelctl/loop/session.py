@@ -44,6 +44,7 @@ from modelctl.loop.teleop import STATUS_NAMES, LoopParts, TeleopLoop
 from modelctl.model import RobotModel
 from modelctl.monitor.monitor import BusMonitor
 from modelctl.monitor.process import MonitorConfig, MonitorProcess
+from modelctl.operator.hand import CompliantHand
 from modelctl.operator.scripted import ScriptedOperator
 from modelctl.operator.skill import OperatorSkill
 from modelctl.resources import ARM_URDF, shipped_urdf
@@ -239,8 +240,9 @@ def build_session(opts: SessionOptions) -> Session:
         force_limits = feedback_settings.limits() if feedback_settings.enabled else None
         if kind == "scripted":
             hand = SimOmni(clock)
-            if force_limits is not None:
+            if force_limits is not None:       # motors, and a grasp the force displaces
                 hand.enable_force(force_limits)
+                hand.hold(CompliantHand.from_skill(opts.skill or OperatorSkill()))
             operator = ScriptedOperator(hand, clock, task, opts.skill, seed=opts.seed)
             master: Any = operator
         else:

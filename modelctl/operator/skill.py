@@ -45,13 +45,22 @@ class OperatorSkill:
     probe_hold: float = 2.5
     #: distance of the approach point from the wire along the station normal, m
     standoff: float = 0.06
+    #: the grasp on the stylus (:class:`~modelctl.operator.hand.CompliantHand`: what the
+    #: rendered force does to it): stiffness N/m, damping N·s/m, effective mass kg, and the
+    #: force at which the person, after their reaction time, stops pushing against it, N.
+    #: Not varied between people (:meth:`varied`), so a study draws the same people as
+    #: before these fields existed.
+    hand_stiffness: float = 300.0
+    hand_damping: float = 8.0
+    hand_mass: float = 0.2
+    hand_hold: float = 2.0
 
     def varied(self, rng: np.random.Generator, spread: float = 0.2) -> OperatorSkill:
         """A person drawn around this one: each positive parameter scaled by a log-normal
         factor of relative spread ``spread`` (for simulated studies)."""
         changes = {}
         for f in fields(self):
-            if f.name in ("attempts",):
+            if f.name in ("attempts",) or f.name.startswith("hand_"):
                 continue
             value = getattr(self, f.name)
             changes[f.name] = float(value * np.exp(rng.normal(0.0, spread)))

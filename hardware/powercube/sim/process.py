@@ -40,6 +40,10 @@ from .node import SimNode
 
 #: reply latency of a simulated module, s (see the module docstring)
 DEFAULT_LATENCY = 0.0005
+#: how far the simulated arm's wire runs ahead of the clock, s (:class:`~hardware.loopcan.
+#: Wire`'s ``lookahead``): a control cycle's exchange with five modules ends within it, so
+#: each process wakes once per exchange instead of once per frame
+DEFAULT_LOOKAHEAD = 0.002
 #: how long an orphaned simulated arm waits for its first handle, s
 ORPHAN_GRACE = 5.0
 _counter = itertools.count()
@@ -70,13 +74,13 @@ class ModulesOnWire:
 
 
 def wire_with_modules(channel: str, specs: Sequence[ModuleSpec], bitrate: int,
-                      latency: float) -> Any:
+                      latency: float, lookahead: float = DEFAULT_LOOKAHEAD) -> Any:
     """A :class:`~hardware.loopcan.Wire` on ``channel`` carrying the simulated modules
     (raises ``OSError`` if the channel is taken)."""
     from hardware.loopcan import Wire
 
     node = SimNode(list(specs), time.monotonic(), latency=latency)
-    return Wire(channel, bitrate, nodes=[ModulesOnWire(node)])
+    return Wire(channel, bitrate, nodes=[ModulesOnWire(node)], lookahead=lookahead)
 
 
 def serve(config: dict[str, Any], commands: Any, report: Any) -> None:
@@ -88,7 +92,8 @@ def serve(config: dict[str, Any], commands: Any, report: Any) -> None:
         raise_priority("wire", config["scheduling"])
     try:
         wire = wire_with_modules(config["channel"], [ModuleSpec(**s) for s in config["specs"]],
-                                 int(config["bitrate"]), float(config["latency"]))
+                                 int(config["bitrate"]), float(config["latency"]),
+                                 float(config.get("lookahead", DEFAULT_LOOKAHEAD)))
     except OSError as exc:
         report.write(f"error {exc}\n")
         report.flush()

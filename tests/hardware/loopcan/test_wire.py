@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import select
 import time
 
 import can
@@ -178,3 +179,78 @@ def test_an_external_simulated_arm_on_loopcan_drives_like_a_real_one(channel: st
     finally:
         proc.terminate()
         proc.wait(5)
+
+
+class _Echo:
+    """A local node that answers each frame of id 0x0E1 with id 0x0A1, ``delay`` s after
+    the frame ended (as a simulated module does)."""
+
+    def __init__(self, delay: float) -> None:
+        self.delay = delay
+        self.due: list[tuple[float, bytes]] = []
+
+    def on_frame(self, arbitration_id: int, data: bytes, flags: int, t: float) -> None:
+        if arbitration_id == 0x0E1:
+            self.due.append((t + self.delay, bytes(data)))
+
+    def next_due(self) -> float:
+        return self.due[0][0] if self.due else float("inf")
+
+    def pop_due(self, t: float) -> tuple[int, bytes, int] | None:
+        if self.due and self.due[0][0] <= t:
+            return 0x0A1, self.due.pop(0)[1], 0
+        return None
+
+
+def _exchange(channel: str, lookahead: float) -> tuple[list[float], list[float], float]:
+    """Five requests to the echo node: the stamps of the replies (4 ms after their
+    requests) relative to the first request's end, how late after its stamp ``recv``
+    handed each over, and how early the first reply could be read from the socket (s
+    before its stamp; <= 0: not early)."""
+    wire = Wire(channel, 1_000_000, nodes=[_Echo(0.004)], lookahead=lookahead)
+    sender, listener = LoopCanBus(channel), LoopCanBus(channel)
+    try:
+        wire._accept()
+        for k in range(5):
+            sender.send(_msg(0x0E1, bytes([k, 0, 0, 0, 0, 0, 0, 0])))
+        time.sleep(0.05)
+        wire.start()                       # the five requests wait together
+        first = listener.recv(1.0)         # the first request, as a listener sees it
+        assert first is not None and first.arbitration_id == 0x0E1
+        # the sender hears the replies too: read the first straight from its socket
+        select.select((sender._sock,), (), (), 1.0)
+        raw = sender._receive(1.0)
+        assert raw is not None
+        early = raw.timestamp - time.time()
+        replies, lag = [], []
+        for _ in range(5):
+            m = listener.recv(1.0)
+            while m is not None and m.arbitration_id != 0x0A1:
+                m = listener.recv(1.0)
+            assert m is not None
+            lag.append(time.time() - m.timestamp)
+            replies.append(m.timestamp - first.timestamp)
+        return replies, lag, early
+    finally:
+        sender.shutdown()
+        listener.shutdown()
+        wire.close()
+
+
+def test_a_lookahead_keeps_the_schedule_and_hands_frames_over_at_their_stamps() -> None:
+    """With a lookahead the wire delivers a reply before its transmission has ended (the
+    first reply can be read from the socket early), the stamps are those of the wire
+    without a lookahead (bit times and reply delays exact), and ``recv`` never hands a
+    frame over before its stamp."""
+    strict, strict_lag, strict_early = _exchange(f"pytest-loopcan-{os.getpid()}-la0", 0.0)
+    ahead, ahead_lag, ahead_early = _exchange(f"pytest-loopcan-{os.getpid()}-la1", 0.009)
+    assert ahead == pytest.approx(strict, abs=2e-6)
+    assert strict_early <= 0.0 < ahead_early     # only the lookahead delivers early
+    assert min(ahead_lag) >= -1e-4               # never handed over before its stamp
+    assert min(strict_lag) >= -1e-4
+
+
+def test_a_lookahead_is_bounded() -> None:
+    for bad in (-0.001, 0.02, float("nan")):
+        with pytest.raises(ValueError, match="lookahead"):
+            Wire(f"pytest-loopcan-{os.getpid()}-bad", lookahead=bad)

@@ -65,6 +65,13 @@ def dev(monkeypatch, recorded):
         d.thread.join(timeout=2.0)
 
 
+def _timing(summary: dict) -> str:
+    """What a real-clock session that halted early says of its scheduling and timing."""
+    keys = ("scheduling", "deadline_misses", "cycle_us", "cycle_critical_us",
+            "period_jitter_us", "halt")
+    return "; ".join(f"{k} {summary.get(k)}" for k in keys)
+
+
 def test_every_force_written_in_a_replayed_session_is_safe(dev, tmp_path, capfd) -> None:
     opts = SessionOptions(master="omni", feedback=True, duration=RECORD_S + 2.0,
                           run_dir=tmp_path, run_name="omni")
@@ -79,7 +86,7 @@ def test_every_force_written_in_a_replayed_session_is_safe(dev, tmp_path, capfd)
     assert summary["setup"]["feedback"] == "on"
     # the device's failure halts the arm at once, named as the master's (the bus monitor,
     # in its own process, never saw the loop fall silent while the arm was commanded)
-    assert summary["halt"]["cause"] == "master_error"
+    assert summary["halt"]["cause"] == "master_error", _timing(summary)
     assert summary["halt"]["message"].startswith("master: Phantom Omni")
     assert "sent no command" not in capfd.readouterr().err
 

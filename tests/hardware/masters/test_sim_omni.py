@@ -165,3 +165,48 @@ def test_sensor_realism():
     assert abs(err.mean()) < 3 * GIMBAL_NOISE / np.sqrt(err.size) * 2
     with pytest.raises(MasterInputError, match=">= 0"):
         SimOmni(SimClock(), gimbal_noise=-1.0)
+
+
+class _Push:
+    """A hand that puts the stylus ``x`` (m) from the intent, and records what it was
+    given."""
+
+    def __init__(self, x: tuple[float, float, float]) -> None:
+        self.x = np.array(x)
+        self.calls: list[tuple[float, np.ndarray, tuple[float, float, float]]] = []
+
+    def step(self, t, force, intent):
+        self.calls.append((t, force.copy(), intent))
+        return self.x
+
+
+def test_a_hand_displaces_the_stylus_by_the_jacobian_inverse() -> None:
+    """The reading's stylus point is the posed one moved by the hand's displacement (the
+    damped inverse leaves (λ/σ)² of it); the hand is given the pose's own point and the
+    force rendered at the reading before; without motors or without a hand the pose is
+    the one given."""
+    from hardware.masters.force import ForceLimits
+    from modelctl.kinematics.omni import fk
+
+    clock = SimClock()
+    m = SimOmni(clock)
+    pose = np.array(HOME, dtype=float)
+    m.set_joints(pose)
+    push = _Push((0.0004, -0.0003, 0.0002))
+    m.hold(push)
+    assert np.array_equal(m.read().joints, pose)      # no motors: the hand is not asked
+    m.enable_force(ForceLimits())
+    m.render_force(np.array([0.0, 1.0, 0.0]), clock.now())
+    got = m.read().joints.copy()
+    moved = fk(got[:3]) - fk(pose[:3])
+    assert moved == pytest.approx(push.x, abs=3e-6)   # first order, damped: within 3 µm
+    assert np.array_equal(got[3:], pose[3:])          # the gimbal is not displaced
+    _t, force, intent = push.calls[-1]
+    assert intent == pytest.approx(fk(pose[:3]).tolist(), abs=1e-12)
+    assert not force.any()                            # nothing rendered before this reading
+    clock.sleep(0.001)
+    rendered = m.rendered_force().copy()
+    m.read()
+    assert np.array_equal(push.calls[-1][1], rendered)
+    m.hold(None)
+    assert np.array_equal(m.read().joints, pose)

@@ -22,6 +22,17 @@ pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 DURATION = 300.0
 
 
+def _timing(out: str) -> str:
+    """The scheduling and timing of a session that halted (its --json summary)."""
+    try:
+        s = json.loads(out)
+    except ValueError:
+        return ""
+    keys = ("scheduling", "cycles", "deadline_misses", "cycle_us", "cycle_critical_us",
+            "period_jitter_us")
+    return "\n" + "; ".join(f"{k} {s.get(k)}" for k in keys)
+
+
 def test_two_processes_scripted_operator(tmp_path: Path) -> None:
     # the shipped files and their shipped deadline settings
     urdf = shipped_urdf(ARM_URDF)
@@ -41,7 +52,7 @@ def test_two_processes_scripted_operator(tmp_path: Path) -> None:
     finally:
         arm.kill()
         op.kill()
-    assert arm.returncode == 0, arm_err[-2000:]
+    assert arm.returncode == 0, arm_err[-2000:] + _timing(arm_out)
     assert op.returncode == 0, op_err[-2000:]
     s = json.loads(arm_out)
     o = json.loads(op_out)
