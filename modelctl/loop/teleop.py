@@ -291,8 +291,16 @@ class TeleopLoop:
                 w(self)
             self._check_monitor()
             next_t += period
-            # the deadline covers the whole cycle: master read to the last watcher
-            missed = realtime and clock.lateness(next_t) > 0
+            # the deadline covers the whole cycle: master read to the last watcher. A cycle
+            # that overran missed every period boundary it ran past (no command went out
+            # in those periods); the next cycle starts at once, due at the first boundary
+            # after the overrun, so the missed periods are skipped, not made up by a burst
+            # of late cycles (a 30 ms stall at 100 Hz is 3 missed deadlines, not the 5 or
+            # more of a burst catching up)
+            late = clock.lateness(next_t) if realtime else 0.0
+            missed = int(late // period) + 1 if late > 0.0 else 0
+            if missed > 1:
+                next_t += (missed - 1) * period
             self.timing.record(start, self._compute_s, self._critical_s,
                                time.perf_counter() - c0, missed)
             if missed and self.timing.consecutive_misses >= s.deadline_misses:

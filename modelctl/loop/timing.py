@@ -30,7 +30,9 @@ class CycleTiming:
         self._last_start: float | None = None
 
     def record(self, start: float, compute_s: float, critical_s: float, cycle_s: float,
-               missed: bool) -> None:
+               missed: int) -> None:
+        """One cycle; ``missed``: the deadlines it missed (the period boundaries it ran
+        past; 0: on time)."""
         k = self._n % _BLOCK
         if k == 0 and self._n:
             for blocks in (self._compute, self._critical, self._cycle, self._period):
@@ -42,8 +44,8 @@ class CycleTiming:
         self._last_start = start
         self._n += 1
         if missed:
-            self.deadline_misses += 1
-            self.consecutive_misses += 1
+            self.deadline_misses += missed
+            self.consecutive_misses += missed
         else:
             self.consecutive_misses = 0
 

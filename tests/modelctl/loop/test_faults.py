@@ -121,6 +121,31 @@ def test_missed_deadlines_halt_in_real_time():
     assert summary["deadline_misses"] >= 5
 
 
+def test_a_stall_counts_the_periods_it_ran_past_and_is_not_made_up_by_a_burst():
+    """One stall of 32 ms at 100 Hz misses 3 deadlines (no command went out in three
+    periods) and the loop goes on at once; one of 62 ms misses 6 and halts then."""
+    def stall(seconds: float):
+        def watcher(loop) -> None:
+            if loop.t > 0.3 and not watcher.done:
+                watcher.done = True
+                time.sleep(seconds)
+        watcher.done = False
+        return watcher
+
+    opts = SessionOptions(master="sim", run_dir=None, duration=1.0, realtime=True)
+    with build_session(opts) as s:
+        s.loop.p.watchers = (stall(0.032),)
+        summary = s.run()
+    assert summary["halt"] is None, summary["halt"]
+    assert 3 <= summary["deadline_misses"] <= 4, summary["deadline_misses"]   # 4: if loaded
+    with build_session(opts) as s:
+        s.loop.p.watchers = (stall(0.062),)
+        summary = s.run()
+    assert summary["halt"]["cause"] == "deadline"
+    assert "6 missed deadlines in a row" in summary["halt"]["message"] or \
+        "7 missed deadlines in a row" in summary["halt"]["message"]
+
+
 def test_ctrl_c_halts():
     with session() as s:
         def interrupt(loop):
