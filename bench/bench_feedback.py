@@ -12,6 +12,8 @@
    on (the stylus tip by eq. 3.1, its velocity, the clamp, the ramp and the passivity
    controller), against a minimal in-process stand-in for pyOpenHaptics that returns fixed
    readings: the figure is modelctl's own per-tick work, not OpenHaptics'.
+3. *in the simulated operator's Omni*: a reading with motors, without and with the
+   compliant hand that the rendered force displaces (:mod:`modelctl.operator.hand`).
 
 Every figure is printed beside its ratio to a Pinocchio FK + frame Jacobian call timed in
 the same run. Run: ``python -m bench feedback``.
@@ -155,11 +157,42 @@ def _callback(ref: float) -> None:
         print(f"1 kHz servo step, {label}  {_stats(us)}  (median {ratio(med, ref)})")
 
 
+def _sim_hand(ref: float) -> None:
+    """The simulated Omni's reading with motors, without and with the compliant hand (the
+    simulated operator's side: its tick, the hand's exact step and the Jacobian's damped
+    inverse), a force of 1 N requested every tenth reading, 1 ms apart."""
+    from hardware.masters.sim_omni import SimOmni
+    from modelctl.clock import SimClock
+    from modelctl.operator.hand import CompliantHand
+
+    for hand in (False, True):
+        clock = SimClock()
+        m = SimOmni(clock)
+        m.enable_force(ForceLimits())
+        if hand:
+            m.hold(CompliantHand())
+        m.press(DEADMAN)
+        push = np.array([0.0, 1.0, 0.0])
+        out = np.empty(TICKS)
+        for k in range(TICKS):
+            if k % 10 == 0:
+                m.render_force(push, clock.now())
+            clock.sleep(0.001)
+            t0 = time.perf_counter_ns()
+            m.read()
+            out[k] = (time.perf_counter_ns() - t0) / 1e3
+        us = out[100:]
+        label = "with the hand" if hand else "motors only  "
+        print(f"simulated Omni read, {label} {_stats(us)}  "
+              f"(median {ratio(float(np.median(us)), ref)})")
+
+
 def main() -> None:
     ref = reference_us()
     print(f"reference (Pinocchio FK + frame Jacobian): {ref:.2f} µs")
     _in_loop(ref)
     _callback(ref)
+    _sim_hand(ref)
     print(f"reference again: {reference_us():.2f} µs")
 
 

@@ -269,10 +269,8 @@ class SimOmni:
         x0, x1, x2 = float(x[0]), float(x[1]), float(x[2])
         if x0 == 0.0 and x1 == 0.0 and x2 == 0.0:
             return
-        J = jacobian_scalar(j[0], j[1], j[2], self._J, self.geometry)
-        a = J[0]
-        b = J[1]
-        c = J[2]
+        J = jacobian_scalar(float(j[0]), float(j[1]), float(j[2]), self._J, self.geometry)
+        a, b, c = J.tolist()
         lam = HAND_DAMPING * HAND_DAMPING
         # A = J Jᵀ + λ² I (symmetric), solved by its cofactors
         a00 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2] + lam
@@ -291,9 +289,16 @@ class SimOmni:
         y0 = (c00 * x0 + c01 * x1 + c02 * x2) / det
         y1 = (c01 * x0 + c11 * x1 + c12 * x2) / det
         y2 = (c02 * x0 + c12 * x1 + c22 * x2) / det
-        for i in range(3):          # Δθ = Jᵀ y
-            j[i] += a[i] * y0 + b[i] * y1 + c[i] * y2
-        self.ranges.clamp(j, out=j)
+        # Δθ = Jᵀ y, then into the ranges as set_armature clamps (θ1, θ2, the relative θ3)
+        r = self.ranges
+        t1 = float(j[0]) + a[0] * y0 + b[0] * y1 + c[0] * y2
+        t2 = float(j[1]) + a[1] * y0 + b[1] * y1 + c[1] * y2
+        t3 = float(j[2]) + a[2] * y0 + b[2] * y1 + c[2] * y2
+        (lo1, hi1), (lo2, hi2), (lo3, hi3) = r.waist, r.shoulder, r.elbow
+        t1 = min(max(t1, lo1), hi1)
+        t2c = min(max(t2, lo2), hi2)
+        rel = min(max(t3 - t2c, lo3), hi3)
+        j[0], j[1], j[2] = t1, t2c, t2c + rel
 
     # -- the force channel (issue 19) ---------------------------------------------------
     def enable_force(self, limits: ForceLimits) -> None:

@@ -82,6 +82,8 @@ class CompliantHand:
         self.v = np.zeros(3)
         self.r = np.zeros(3)
         self._t: float | None = None
+        self._dt = -1.0
+        self._abcd = (1.0, 0.0, 0.0, 1.0)
         self._intent = (0.0, 0.0, 0.0)
         self._felt = TimedRing(4096, 3)
         self._seen = Follower(self._felt)
@@ -129,7 +131,10 @@ class CompliantHand:
                 r[i] += (x[i] - r[i]) * drift
         else:
             r *= math.exp(-dt / RELEASE)
-        a, bx, c, d = self._transition(dt)
+        if dt != self._dt:                       # the same interval: the same transition
+            self._dt = dt
+            self._abcd = self._transition(dt)
+        a, bx, c, d = self._abcd
         k = self.k
         for i, fi in enumerate((f0, f1, f2)):
             u = fi / k + float(r[i])             # the equilibrium under F and r
