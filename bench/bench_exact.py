@@ -5,7 +5,8 @@ For each arm of example-robot-data the URDF is copied to a temporary folder and 
 with ``modelctl spheres fit --samples 2000`` (the pairs the spheres cannot resolve go into
 ``exact``); then on 2000 configurations drawn inside the joint limits:
 
-- the exact-pair rule alone, hulls only and hulls then meshes (the guard's): µs per call,
+- the exact-pair rule alone, one hull per element and the convex pieces the fit stored (the
+  guard's since issue 21; until then hulls then coal on the meshes): µs per call,
   and its false alarms: configurations it rejects although every element pair's mesh
   distance is at least the safety distance;
 - ``guard.check`` (no QP) per call, with and without the exact rule (the same spheres),
@@ -62,8 +63,8 @@ def main() -> None:
     ref = reference_us()
     print(f"reference (FK + frame Jacobian): {ref:.2f} µs")
     share = share_dir()
-    print("| arm | exact pairs (element pairs) | rule, hulls only | false alarms | rule, hulls "
-          "then meshes | false alarms | guard.check with exact | without |")
+    print("| arm | exact pairs (element pairs) | rule, hulls only | false alarms | rule, convex "
+          "pieces (the guard's, issue 21) | false alarms | guard.check with exact | without |")
     for name in sorted(ARMS):
         with tempfile.TemporaryDirectory() as tmp:
             urdf = Path(tmp) / Path(ARMS[name]).name
@@ -75,8 +76,8 @@ def main() -> None:
             model = RobotModel.from_urdf(urdf, [share], cfg.model.lock)
             sc = cfg.safety.self_collision
             Q = model.sample(np.random.default_rng(3), SAMPLES)
-            mesh = ExactPairs(model, sc.exact, sc.exact_distance)
-            hull = ExactPairs(model, sc.exact, sc.exact_distance, meshes=False)
+            mesh = ExactPairs.from_settings(model, sc)          # the stored convex pieces
+            hull = ExactPairs(model, sc.exact, sc.exact_distance, pieces=False)
             apart = coal_distances(model, mesh, Q).min(axis=1) >= sc.exact_distance
             t_hull, f_hull = _rule_figures(model, hull, Q, apart)
             t_mesh, f_mesh = _rule_figures(model, mesh, Q, apart)

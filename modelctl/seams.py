@@ -134,7 +134,12 @@ class Strategy(Protocol):
     Optional, for force feedback (issue 19): ``master_jacobian(master, slave, out) -> bool``
     fills ``out`` (nv, n_master joints) with how the command answers the master's joints,
     ∂q/∂θ, at this reading (a rate axis: how its speed answers, times a look-ahead time);
-    False (or no such method) declines, and the operator feels no force through it."""
+    False (or no such method) declines, and the operator feels no force through it.
+
+    Optional, for the run log: ``log_fields`` (a tuple of names) and ``log_values(out)``,
+    which fills ``out`` (one float per name) with what the last command did; each becomes
+    a ``strategy_<name>`` column of ``cycles.csv`` (the Cartesian strategy's dropped yaw,
+    its singularity measure and slow-down)."""
 
     #: the name it is registered under (entry point group ``modelctl.strategies``)
     name: str

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from modelctl.config import _Table
-from modelctl.errors import ConfigError
+from modelctl.errors import ConfigError, InputError
 from modelctl.model import RobotModel
 
 
@@ -32,6 +32,15 @@ def check_master(joints: np.ndarray, need: int, strategy: str) -> None:
     if joints.shape[0] < need:
         raise ConfigError(f"strategy {strategy} needs a master with at least {need} joints "
                           f"(the Phantom Omni), got {joints.shape[0]}; use another strategy")
+
+
+def check_engage(master: Any, slave: Any, need: int, strategy: str) -> None:
+    """What engaging needs: a master of ``need`` joints or more, finite readings of them and
+    a finite arm configuration (``slave.q_sent``); InputError otherwise."""
+    check_master(master.joints, need, strategy)
+    if not (np.all(np.isfinite(master.joints[:need])) and np.all(np.isfinite(slave.q_sent))):
+        raise InputError(f"strategy {strategy} cannot engage on a non-finite master "
+                         "reading or arm configuration; check the master and the arm")
 
 
 def limits(model: RobotModel) -> tuple[np.ndarray, np.ndarray]:

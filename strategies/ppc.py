@@ -52,7 +52,6 @@ from typing import Any
 
 import numpy as np
 
-from modelctl.errors import InputError
 from modelctl.model import RobotModel
 from modelctl.seams import MasterState, SlaveState
 from strategies import params as sp
@@ -102,11 +101,7 @@ class PositionPosition:
     # -- the Strategy seam -------------------------------------------------------------
     def engage(self, master: MasterState, slave: SlaveState) -> None:
         """Capture the clutch offset; a non-finite reading is refused (InputError)."""
-        sp.check_master(master.joints, MASTER_JOINTS, self.name)
-        if not (np.all(np.isfinite(master.joints[:MASTER_JOINTS]))
-                and np.all(np.isfinite(slave.q_sent))):
-            raise InputError(f"strategy {self.name} cannot engage on a non-finite master "
-                             "reading or arm configuration; check the master and the arm")
+        sp.check_engage(master, slave, MASTER_JOINTS, self.name)
         self.recapture(master, slave.q_sent)
         np.copyto(self._out, slave.q_sent)      # the last command, until the first cycle
         self.engaged = True

@@ -17,6 +17,17 @@ ROOT = Path(__file__).resolve().parents[1]
 URDF_DIR = ROOT / "urdf"
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _proof_cache(tmp_path_factory: pytest.TempPathFactory):
+    """The verification cache (:mod:`modelctl.safety.proof_cache`) of the tests' own: a
+    test run never reads nor fills the user's ``~/.cache/modelctl`` (child processes
+    inherit it)."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("MODELCTL_CACHE_DIR", str(tmp_path_factory.mktemp("proof-cache")))
+    yield
+    mp.undo()
+
+
 @pytest.fixture(scope="session")
 def arm() -> RobotModel:
     return RobotModel.from_urdf(URDF_DIR / "schunk_5dof.urdf")

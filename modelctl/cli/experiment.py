@@ -52,8 +52,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "'local' starts one here with --workers CPUs; extra: modelctl[ray])")
     p.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2",
                    help="sweep a setting (repeatable; the product of all is run): "
-                   "STRATEGY.PARAM, alpha, qp, rate, skill.FIELD, spread; e.g. "
-                   "'bpsc.max_speed=0.2,0.315' 'qp=on,off'")
+                   "STRATEGY.PARAM, alpha, qp, damper, feedback, rate, skill.FIELD, spread; "
+                   "e.g. 'bpsc.max_speed=0.2,0.315' 'qp=on,off'")
     p.add_argument("--duration", type=finite_float, default=600.0, metavar="S",
                    help="time cap of one trial, s of simulated time (default 600)")
     p.add_argument("--out", type=Path, default=None, metavar="FILE",

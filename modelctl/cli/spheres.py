@@ -14,17 +14,18 @@ of spheres and exact pairs together, against coal on every pair but the always-c
 ones), and the existing one is kept (nothing written) unless the fitted one is certified
 and better, or ``--replace`` is given.
 
-Which link pairs are not checked by spheres (issue 12):
+Which link pairs are not checked by spheres (issues 12, 21; docs/any-arm.md):
 
 - ``ignore``: only pairs in collision in *every* sample (MoveIt's "always"): no
   configuration of the arm separates them, so checking them would refuse every command;
-- ``exact``: pairs the spheres cannot tell apart (their spheres overlap in at least
-  ``--unresolvable`` of the samples where their geometry is apart), whether their geometry
-  collides in some samples or in none: "never in N samples" is evidence, not proof, and
-  the exact check of a pair that stays apart costs only its convex-hull stage
-  (:mod:`modelctl.safety.rules.exact_pairs`). The guard checks them on the collision
-  geometry with coal, so no pair that can collide goes unprotected; refinement then spends
-  no spheres on them.
+- ``exact``: pairs the spheres serve badly, checked by the guard on convex pieces of their
+  collision geometry instead (:mod:`modelctl.safety.rules.exact_pairs`; the pieces'
+  cuts are written as ``[[self_collision.pieces]]``): every pair whose spheres overlap in
+  at least half the samples where its geometry is apart, then, greedily, the pairs whose
+  move lowers the false alarms most per GJK iteration, while the rate is above
+  ``--false-alarms`` and the cost within ``--exact-budget``
+  (:mod:`modelctl.safety.exact_choice`); the spheres are then refined without them.
+  The pieces contain the geometry, so no pair that can collide goes unprotected.
 """
 
 from __future__ import annotations
@@ -43,12 +44,16 @@ from modelctl.resources import ARM_URDF
 if TYPE_CHECKING:
     from modelctl.model import RobotModel
     from modelctl.safety.acm import PairSamples
+    from modelctl.safety.settings import SelfCollisionSettings
     from modelctl.safety.spheres import SphereModel
 
-#: default of ``--unresolvable``. Measured (docs/performance.md, "Sphere fitting"): at 0.5
-#: the UR5 has 3 exact pairs and 28 % false alarms, the Panda 1 and 41 %; at 0.2, 4 and
-#: 6.8 %, 3 and 20 %, for a guard check of about 0.4 ms and 0.17 ms per call
-UNRESOLVABLE = 0.2
+#: default of ``--exact-buffer`` (m). With 5 mm, exact geometry alone refuses 8.1 % of the
+#: Panda's samples (its fingers are within 5 mm in 5.9 %) and 3.8 % of the UR5's; with
+#: 2 mm, 3.3 % and 1.6 % (docs/performance.md, "Any arm (issue 21)")
+EXACT_BUFFER = 0.002
+#: default of ``--exact-budget`` (modelctl.safety.exact_choice.BUDGET, not imported here:
+#: the parser imports nothing heavy)
+EXACT_BUDGET = 40.0
 
 
 def _nonnegative(text: str) -> float:
@@ -58,6 +63,17 @@ def _nonnegative(text: str) -> float:
         raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
     if not math.isfinite(value) or value < 0:
         raise argparse.ArgumentTypeError(f"{text} must be a finite number >= 0 (m)")
+    return value
+
+
+def _iterations(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"{text} must be a finite number >= 0 (GJK iterations "
+                                         "per check; 0: spheres only)")
     return value
 
 
@@ -86,13 +102,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="configurations for the ignore proposal and the false-alarm "
                    "refinement (default 10000)")
     f.add_argument("--false-alarms", type=_fraction, default=0.03, metavar="F",
-                   help="split spheres of the worst pairs until at most this fraction of the "
-                   "samples are false alarms, within the budget (default 0.03)")
-    f.add_argument("--unresolvable", type=_fraction, default=UNRESOLVABLE, metavar="F",
-                   help="check on its exact geometry (coal), not by spheres, a link pair whose "
-                   "spheres overlap in at least this fraction of the samples where its "
-                   f"geometry is apart (default {UNRESOLVABLE}; lower: fewer false alarms, "
-                   "a slower guard)")
+                   help="refine spheres and choose exact pairs until at most this fraction of "
+                   "the samples are false alarms, within the budgets (default 0.03)")
+    f.add_argument("--exact-buffer", type=_nonnegative, default=EXACT_BUFFER, metavar="M",
+                   help="an exact pair (checked on convex pieces of its geometry) is in "
+                   f"collision closer than this (m, default {EXACT_BUFFER})")
+    f.add_argument("--exact-budget", type=_iterations, default=EXACT_BUDGET, metavar="N",
+                   help="GJK runs per guard check the exact pairs may cost, on average over "
+                   f"the samples (default {EXACT_BUDGET:g}; 0: spheres only)")
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--dry-run", action="store_true", help="print the section, write nothing")
     f.add_argument("--replace", action="store_true",
@@ -121,9 +138,8 @@ def _table_height(model: RobotModel, spheres: SphereModel) -> float:
     return float(min(0.0, round(min(lows) - 0.011, 3)))
 
 
-def _judge(model: RobotModel, spheres: SphereModel, exact: tuple[tuple[str, str], ...],
-           exact_buffer: float, samples: PairSamples,
-           always: tuple[tuple[str, str], ...]) -> tuple[int, float]:
+def _judge(model: RobotModel, spheres: SphereModel, settings: SelfCollisionSettings,
+           samples: PairSamples, always: tuple[tuple[str, str], ...]) -> tuple[int, float]:
     """(missed collisions, false-alarm rate) of spheres and exact pairs together on the
     fitting samples, judged on every sampled pair but the ``always`` colliding ones."""
     import numpy as np
@@ -133,8 +149,8 @@ def _judge(model: RobotModel, spheres: SphereModel, exact: tuple[tuple[str, str]
 
     margin, _ = spheres.batch_min(Chain.from_model(model), samples.q, pairs=False)
     rejected = margin < 0.0
-    if exact:
-        rejected |= ExactPairs(model, exact, exact_buffer).batch_margin(samples.q) < 0.0
+    if settings.exact:
+        rejected |= ExactPairs.from_settings(model, settings).batch_margin(samples.q) < 0.0
     skip = {frozenset(p) for p in always}
     judged = [k for k, p in enumerate(samples.pairs) if frozenset(p) not in skip]
     hit = samples.hits[:, judged].any(axis=1) if judged else np.zeros(len(margin), bool)
@@ -158,8 +174,7 @@ def _existing(model: RobotModel, path: Path, samples: PairSamples,
         settings = _self_collision(path, raw)
         spheres = SphereModel.from_settings(model, settings, path)
         certified = all(r.ok for r in check_enclosure(model, spheres))
-        missed, rate = _judge(model, spheres, settings.exact, settings.exact_distance,
-                              samples, always)
+        missed, rate = _judge(model, spheres, settings, samples, always)
     except (ModelctlError, tomllib.TOMLDecodeError, ValueError):
         return None                  # unreadable: the fitted model replaces it
     if not certified:
@@ -169,10 +184,9 @@ def _existing(model: RobotModel, path: Path, samples: PairSamples,
 
 def run_fit(args: argparse.Namespace) -> int:
     from modelctl.config import config_path_for
-    from modelctl.safety.acm import PairEvidence, classify, sample_collisions
     from modelctl.safety.enclosure import check_enclosure
-    from modelctl.safety.fitting import SPACING, Fitter
-    from modelctl.safety.refine import refine
+    from modelctl.safety.fit_model import FitOptions, fit_model
+    from modelctl.safety.fitting import SPACING
     from modelctl.safety.settings import _self_collision
     from modelctl.safety.sphere_file import (
         default_sections,
@@ -185,38 +199,27 @@ def run_fit(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     model, _ = load_arm(args, ARM_URDF)
     path = config_path_for(model.urdf.path)
-    fitter = Fitter(model, args.clearance)
-    t_fit = time.perf_counter() - t0
-    samples = sample_collisions(model, args.samples, args.seed)
-    evidence = list(classify(samples))
     n = args.samples
+    result = fit_model(model, FitOptions(
+        clearance=args.clearance, buffer=args.buffer, exact_buffer=args.exact_buffer,
+        max_spheres=args.max_spheres, samples=n, seed=args.seed, target=args.false_alarms,
+        budget=args.exact_budget))
+    judged, evidence, samples = result.judged, result.evidence, result.samples
     ignore = tuple((e.a, e.b) for e in evidence if e.kind == "always")
-    judged = refine(model, fitter, samples, args.max_spheres, args.buffer, ignore,
-                    args.false_alarms)
-    # a pair whose spheres overlap in most samples where its geometry is apart would make
-    # the guard refuse most commands: the spheres cannot tell it apart, so it is checked on
-    # its exact geometry instead (module docstring), and the spheres are refined without it
-    blocked = {pair for pair, frac in judged.own_false.items() if frac >= args.unresolvable}
-    own_false = dict(judged.own_false)
-    for k, e in enumerate(evidence):
-        if (e.a, e.b) in blocked:
-            evidence[k] = PairEvidence(e.a, e.b, "exact", e.collisions, e.samples)
-    exact = tuple((e.a, e.b) for e in evidence if e.kind == "exact")
-    if exact:
-        judged = refine(model, fitter, samples, args.max_spheres, args.buffer, ignore,
-                        args.false_alarms, exact=exact)
     t_total_fit = time.perf_counter() - t0
     note = (f"(clearance {args.clearance} m, budget {args.max_spheres}, spacing {SPACING} m, "
             f"{n} samples, seed {args.seed}; false alarms on those samples "
-            f"{100 * judged.false_alarm_rate:.2f} %)")
+            f"{100 * result.false_alarm_rate:.2f} %)")
     text_section = self_collision_text(model, judged.fitted, evidence, args.clearance,
-                                       args.buffer, note)
+                                       args.buffer, note,
+                                       args.exact_buffer if result.exact else None,
+                                       result.pieces, result.exact_detail)
     raw = tomllib.loads(text_section)
-    spheres = SphereModel.from_settings(model, _self_collision(path, raw["self_collision"]),
-                                        path)
+    settings = _self_collision(path, raw["self_collision"])
+    spheres = SphereModel.from_settings(model, settings, path)
     enclosure = check_enclosure(model, spheres)
     certified = all(r.ok for r in enclosure)
-    fitted_missed, combined = _judge(model, spheres, exact, args.buffer, samples, ignore)
+    fitted_missed, combined = _judge(model, spheres, settings, samples, ignore)
     existing = _existing(model, path, samples, ignore)
     # the existing (certified) model stays unless the fitted one is certified and better
     keep = existing is not None and not args.replace and (
@@ -237,17 +240,21 @@ def run_fit(args: argparse.Namespace) -> int:
                "checked_sphere_pairs": len(spheres.pair_i),
                "refinement_rounds": judged.rounds,
                "false_alarm_rate_on_fit_samples": judged.false_alarm_rate,
+               "false_alarm_rate_spheres_only_on_fit_samples": result.spheres_only_rate,
                "false_alarm_rate_with_exact_on_fit_samples": combined,
                "ignored_always": [[e.a, e.b] for e in evidence if e.kind == "always"],
                "exact": [{"pair": [e.a, e.b], "collisions": e.collisions,
                           "samples": e.samples,
-                          "sphere_overlap_where_apart": own_false.get((e.a, e.b))}
+                          "gjk_iterations_per_check":
+                              result.exact_detail[(e.a, e.b)]["gjk_iterations_per_check"]}
                          for e in evidence if e.kind == "exact"],
-               "exact_buffer_m": args.buffer,
+               "exact_buffer_m": args.exact_buffer,
+               "exact_gjk_iterations_per_check": result.exact_cost,
+               "convex_pieces": {name: len(p.pieces) for name, p in result.pieces.items()},
                "never_in_samples": [[e.a, e.b] for e in evidence if e.kind == "never"],
                "enclosure_certified": certified,
                "worst_slack_m": max(r.slack for r in enclosure),
-               "time_s": {"candidates": t_fit, "fit": t_total_fit, "total": elapsed}}
+               "time_s": {**result.times, "fit": t_total_fit, "total": elapsed}}
     if args.json:
         print_json(summary)
     else:
@@ -255,16 +262,18 @@ def run_fit(args: argparse.Namespace) -> int:
             print(text_section, end="")
         print(f"{model.urdf.path}: {spheres.size} spheres on {len(judged.fitted)} collision "
               f"elements, {len(spheres.pair_i)} sphere pairs checked")
-        print(f"false alarms on the {n} fitting samples: {100 * judged.false_alarm_rate:.2f} % "
-              f"(target {100 * args.false_alarms:g} %, {judged.rounds} refinement rounds)")
-        print(f"false alarms of spheres and exact pairs together on those samples: "
-              f"{100 * combined:.2f} %")
+        print(f"false alarms on the {n} fitting samples: spheres alone "
+              f"{100 * result.spheres_only_rate:.2f} %, with {len(result.exact)} exact pairs "
+              f"{100 * combined:.2f} % (target {100 * args.false_alarms:g} %, "
+              f"{judged.rounds} refinement rounds)")
         print(f"ignored pairs: {len(summary['ignored_always'])} always in collision; "
               f"{len(summary['never_in_samples'])} never in collision (kept, listed commented)")
         for e in evidence:
             if e.kind == "exact":
-                print(f"exact pair: {e.a} - {e.b}: the spheres cannot tell it apart, checked on "
-                      f"its geometry (in collision in {e.collisions} of {e.samples} samples)")
+                cost = result.exact_detail[(e.a, e.b)]["gjk_iterations_per_check"]
+                print(f"exact pair: {e.a} - {e.b}: checked on convex pieces of its geometry "
+                      f"(in collision in {e.collisions} of {e.samples} samples; {cost:.2f} GJK "
+                      "runs per check)")
         print(f"enclosure {'certified' if certified else 'NOT certified'}; shallowest point "
               f"{-summary['worst_slack_m'] * 1000:.2f} mm inside (worst element)")
         if keep:

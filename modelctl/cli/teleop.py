@@ -48,6 +48,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-scene", action="store_true", help="no stations (free motion)")
     p.add_argument("--qp", action=argparse.BooleanOptionalAction, default=None,
                    help="project unsafe commands (default: [guard] qp of the configuration)")
+    p.add_argument("--damper", action=argparse.BooleanOptionalAction, default=None,
+                   help="the guard's velocity damper: slow down near obstacles instead of "
+                   "stopping at them (default: [damper] enabled of the configuration, off)")
     p.add_argument("--solver", default=None, help="QP solver (default: [guard] solver)")
     p.add_argument("--rate", type=finite_float, default=None, metavar="HZ",
                    help="loop rate (default: [loop] rate_hz, 100 Hz)")
@@ -148,7 +151,7 @@ def _options(args: argparse.Namespace) -> SessionOptions:
     listen, net = _network(args)
     return SessionOptions(urdf=args.urdf, strategy=args.strategy, master=args.master,
                           listen=listen, net=net, arm=args.arm, scene=args.scene,
-                          no_scene=args.no_scene, qp=args.qp,
+                          no_scene=args.no_scene, qp=args.qp, damper=args.damper,
                           solver=args.solver, rate_hz=args.rate, duration=duration,
                           seed=args.seed, realtime=args.realtime, scheduling=args.scheduling,
                           feedback=args.feedback,

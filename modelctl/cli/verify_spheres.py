@@ -5,6 +5,10 @@ configurations inside the joint limits and compares the sphere verdict with exac
 (coal through Pinocchio, cross-checked with python-fcl) on the same link pairs. Exit 0 when
 no collision is missed and every geometry is enclosed, 1 otherwise (printing the worst
 configuration or the failing geometry), 2 on bad input.
+
+The enclosure certificate and the pruning proof are kept in the user's cache folder
+(:mod:`modelctl.safety.proof_cache`, keyed by everything they read), so a second run on the
+same URDF and ``.toml`` starts in about a second; ``--no-cache`` proves them again.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from modelctl.resources import ARM_URDF, shipped_urdf
 if TYPE_CHECKING:
     from modelctl.model import RobotModel
     from modelctl.safety.enclosure import Enclosure
+    from modelctl.safety.proof_cache import ProofCache
     from modelctl.safety.settings import SelfCollisionSettings
     from modelctl.safety.spheres import SphereModel
     from modelctl.safety.verify import Verification
@@ -36,6 +41,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="configurations drawn inside the joint limits (default 100000)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--threads", type=positive_int, default=2, metavar="N",
+                   help="threads of coal's collision checks of the judge (default 2)")
+    p.add_argument("--no-cache", action="store_true",
+                   help="prove the enclosure and the pruning anew, without reading or writing "
+                   "the user cache ($MODELCTL_CACHE_DIR, else ~/.cache/modelctl)")
     p.set_defaults(run=run)
 
 
@@ -45,9 +55,11 @@ def load(urdf: Path, package_dirs: Sequence[Path] = ()) -> tuple[RobotModel, Sph
     return model, spheres
 
 
-def load_with_settings(urdf: Path, package_dirs: Sequence[Path] = ()
+def load_with_settings(urdf: Path, package_dirs: Sequence[Path] = (),
+                       cache: ProofCache | None = None
                        ) -> tuple[RobotModel, SphereModel, SelfCollisionSettings]:
-    """:func:`load` and the ``[self_collision]`` settings (exact pairs, ignored pairs)."""
+    """:func:`load` and the ``[self_collision]`` settings (exact pairs, ignored pairs);
+    ``cache`` keeps the pruning proof across runs."""
     from modelctl.config import load_config
     from modelctl.errors import ConfigError
     from modelctl.model import RobotModel
@@ -62,7 +74,7 @@ def load_with_settings(urdf: Path, package_dirs: Sequence[Path] = ()
         raise ConfigError(f"{cfg.path}: has no [self_collision] section, so there is no "
                           "sphere model to verify; run 'modelctl spheres fit --urdf "
                           f"{urdf}' to fit one")
-    return model, SphereModel.from_settings(model, settings, cfg.path), settings
+    return model, SphereModel.from_settings(model, settings, cfg.path, cache=cache), settings
 
 
 def _mm(value: float) -> str:
@@ -168,18 +180,21 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from modelctl.safety.enclosure import check_enclosure, worst_by_link
+    from modelctl.safety.proof_cache import ProofCache
     from modelctl.safety.rules import ExactPairs
     from modelctl.safety.verify import verify
 
     t0 = time.perf_counter()
     urdf = args.urdf if args.urdf is not None else shipped_urdf(ARM_URDF)
-    model, spheres, settings = load_with_settings(urdf, args.package_dir)
-    exact = (ExactPairs(model, settings.exact, settings.exact_distance, where=str(urdf))
+    cache = None if args.no_cache else ProofCache()
+    model, spheres, settings = load_with_settings(urdf, args.package_dir, cache)
+    exact = (ExactPairs.from_settings(model, settings, where=str(urdf))
              if settings.exact else None)
-    enclosure = check_enclosure(model, spheres)
+    enclosure = check_enclosure(model, spheres, cache=cache)
     t_enclosure = time.perf_counter() - t0
     Q = model.sample(np.random.default_rng(args.seed), args.samples)
-    v = verify(model, spheres, Q, exact_pairs=exact, ignore=settings.ignore)
+    v = verify(model, spheres, Q, exact_pairs=exact, ignore=settings.ignore,
+               threads=args.threads)
     elapsed = time.perf_counter() - t0
     enclosure_ok = all(e.ok for e in enclosure)
     ok = enclosure_ok and v.missed == 0 and v.pruning_disagreements == 0
@@ -192,7 +207,10 @@ def run(args: argparse.Namespace) -> int:
                     "enclosure": [e.as_dict() for e in enclosure],
                     "crosscheck_consistent": v.crosscheck.consistent, "ok": ok,
                     "failures": failures,
-                    "time_s": {"total": elapsed, "enclosure": t_enclosure}})
+                    "time_s": {"total": elapsed, "enclosure": t_enclosure},
+                    "proof_cache": (None if cache is None else
+                                    {"folder": str(cache.folder), "read": cache.hits,
+                                     "written": cache.stored})})
     else:
         _print_text(urdf, args, spheres, enclosure, v, elapsed)
         for line in failures:

@@ -12,6 +12,10 @@ compared pairwise, participant by participant). Keys:
   every joint smoothed in the settings (α < 1; the others pass through), or a vector
   ``a:b:c:d:e`` (one per joint);
 - ``qp=on,off``: the guard's projection of unsafe commands (off: they are rejected);
+- ``damper=off,on``: the guard's velocity damper (``[damper]`` beside the URDF,
+  :mod:`modelctl.safety.rules.damper`): on, the arm slows down near obstacles;
+- ``feedback=off,on``: force feedback on the scripted operator's simulated Omni
+  (``[feedback]`` of the teleop settings, :mod:`modelctl.feedback`);
 - ``rate=HZ,...``: the loop rate;
 - ``skill.FIELD=V,...``: a field of the scripted operator's ``OperatorSkill`` before the
   per-participant variation (``skill.reaction_time=0.2,0.4``);
@@ -33,7 +37,7 @@ from modelctl.errors import InputError
 from modelctl.operator.skill import OperatorSkill
 
 #: keys that are not ``STRATEGY.PARAM`` or ``skill.FIELD``
-PLAIN_KEYS = ("alpha", "qp", "rate", "spread")
+PLAIN_KEYS = ("alpha", "damper", "feedback", "qp", "rate", "spread")
 _SKILL_FIELDS = {f.name: f.type for f in fields(OperatorSkill)}
 
 
@@ -94,14 +98,18 @@ def parse_grid(specs: list[str], strategies: tuple[str, ...]) -> list[GridPoint]
             for i, combo in enumerate(itertools.product(*(v for _, v in axes)), start=1)]
 
 
+def _on_off(key: str, text: str) -> bool:
+    low = text.lower()
+    if low in ("on", "true", "yes", "1"):
+        return True
+    if low in ("off", "false", "no", "0"):
+        return False
+    raise InputError(f"--grid {key}={text}: give on or off")
+
+
 def _value(key: str, text: str, strategies: tuple[str, ...]) -> Any:
-    if key == "qp":
-        low = text.lower()
-        if low in ("on", "true", "yes", "1"):
-            return True
-        if low in ("off", "false", "no", "0"):
-            return False
-        raise InputError(f"--grid qp={text}: give on or off")
+    if key in ("qp", "damper", "feedback"):
+        return _on_off(key, text)
     if key == "rate":
         return _number(key, text, positive=True)
     if key == "spread":

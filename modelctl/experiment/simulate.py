@@ -52,6 +52,9 @@ class TrialSpec:
     scene: str | None = None
     no_scene: bool = False
     qp: bool | None = None
+    #: the guard's velocity damper, force feedback on the master (None: as in the files)
+    damper: bool | None = None
+    feedback: bool | None = None
     rate_hz: float | None = None
     strategy_params: dict[str, Any] | None = None
     smoothing_alpha: tuple[float, ...] | None = None
@@ -105,6 +108,7 @@ def plan_study(participants: int, strategies: tuple[str, ...], seed: int,
                     point=point.index, k=k, participant=name, strategy=strategy, order=order,
                     seed=trial_seed(seed, k, strategy), skill=skill, duration=duration,
                     urdf=urdf, scene=scene, no_scene=no_scene, qp=point.get("qp"),
+                    damper=point.get("damper"), feedback=point.get("feedback"),
                     rate_hz=None if rate is None else float(rate),
                     strategy_params=point.strategy_params(strategy) or None,
                     smoothing_alpha=alpha, run_dir=run_dir))
@@ -133,7 +137,8 @@ def _run_once(spec: TrialSpec) -> TrialResult:
     opts = SessionOptions(
         urdf=Path(spec.urdf) if spec.urdf else None, strategy=spec.strategy,
         master="scripted", arm="sim", scene=Path(spec.scene) if spec.scene else None,
-        no_scene=spec.no_scene, qp=spec.qp, rate_hz=spec.rate_hz, duration=spec.duration,
+        no_scene=spec.no_scene, qp=spec.qp, damper=spec.damper, feedback=spec.feedback,
+        rate_hz=spec.rate_hz, duration=spec.duration,
         seed=spec.seed, run_dir=run_dir,
         run_name=f"{spec.participant}-{spec.order}-{spec.strategy}-seed{spec.seed}",
         skill=spec.skill, strategy_params=spec.strategy_params,

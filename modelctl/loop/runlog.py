@@ -29,7 +29,12 @@ last (temporary file, then rename): a run folder without it is a session that di
   at the cutter tip: its magnitude, along the way the tip would move if the hand gave way
   to it (the stylus motion along the force, through the strategy's map, moved to the tip;
   the 3D view's arrow);
-- ``compute_us``: the cycle's compute time (master read to the command handed to the bus).
+- ``compute_us``: the cycle's compute time (master read to the command handed to the bus);
+- ``strategy_<name>``: a strategy's own columns, if it has any (``Strategy.log_fields``):
+  the Cartesian strategy's ``strategy_dropped_yaw`` (the stylus yaw out of the arm's
+  vertical plane that it could not follow, rad), ``strategy_sigma5`` (the 5-D task's
+  singularity measure, m/rad) and ``strategy_slowdown`` (the singularity ramp's factor, 1:
+  not slowed).
 """
 
 from __future__ import annotations

@@ -40,7 +40,7 @@ from modelctl.feedback.law import FeedbackLaw
 from modelctl.feedback.settings import FeedbackSettings
 from modelctl.loop.runlog import RunLog
 from modelctl.loop.settings import LoopSettings
-from modelctl.loop.teleop import STATUS_NAMES, LoopParts, TeleopLoop
+from modelctl.loop.teleop import STATUS_NAMES, LoopParts, TeleopLoop, strategy_log_fields
 from modelctl.model import RobotModel
 from modelctl.monitor.monitor import BusMonitor
 from modelctl.monitor.process import MonitorConfig, MonitorProcess
@@ -105,6 +105,8 @@ class SessionOptions:
     sim_latency: float = DEFAULT_LATENCY
     #: force feedback on the master (None: ``[feedback] enabled``, off by default)
     feedback: bool | None = None
+    #: the guard's velocity damper (None: ``[damper] enabled`` beside the URDF, off)
+    damper: bool | None = None
     #: ``--master zenoh``: the link to listen on (``modelctl.net.link.LinkOptions``) and the
     #: network master's timeouts (``modelctl.net.settings.NetSettings``)
     listen: Any = None
@@ -180,7 +182,8 @@ def build_session(opts: SessionOptions) -> Session:
         scene = (Scene.load(scene_file, table_height)
                  if opts.scene is not None or scene_file.exists() else Scene.empty())
     task = TaskState(scene)
-    base_guard = SafetyGuard.from_config(model, config, qp=opts.qp, solver=opts.solver)
+    base_guard = SafetyGuard.from_config(model, config, qp=opts.qp, solver=opts.solver,
+                                         damper=opts.damper)
     rules = []
     if scene.stations:
         if base_guard.spheres is None:
@@ -190,7 +193,8 @@ def build_session(opts: SessionOptions) -> Session:
         rules = [StationRule(s, base_guard.spheres, n_points, scene.station_margin)
                  for s in scene.stations]
     guard = (SafetyGuard.from_config(model, config, qp=opts.qp, solver=opts.solver,
-                                     extra_rules=rules) if rules else base_guard)
+                                     extra_rules=rules, damper=opts.damper)
+             if rules else base_guard)
 
     # the strategy plugin and the smoothing
     params = dict(teleop.strategy(opts.strategy))
@@ -306,7 +310,8 @@ def build_session(opts: SessionOptions) -> Session:
             closers.append(arm.close)
         log = None
         if run_dir is not None:
-            columns = TeleopLoop.log_columns(model, master.n_joints, guard.verdict.rule_names)
+            columns = TeleopLoop.log_columns(model, master.n_joints, guard.verdict.rule_names,
+                                             strategy_log_fields(strategy))
             log = RunLog(run_dir, columns, STATUS_NAMES)
         tip = (config.model.cutter_frame or config.model.tool_frame)
         contact = ContactCheck(model, scene.stations) if scene.stations else None
@@ -328,7 +333,8 @@ def build_session(opts: SessionOptions) -> Session:
                                  "scene": str(scene.path) if scene.path else None,
                                  "strategy": opts.strategy, "master": opts.master,
                                  "arm": opts.arm, "seed": opts.seed,
-                                 "qp": guard.projection is not None})
+                                 "qp": guard.projection is not None,
+                                 "damper": guard.damper is not None})
         if feedback_note == "on":
             parts.feedback = FeedbackLaw(
                 model, guard.rules, guard.spheres, _table_frames(model, config), strategy,

@@ -92,6 +92,15 @@ class LoopParts:
     feedback: Any = None
 
 
+
+def strategy_log_fields(strategy: object) -> tuple[str, ...]:
+    """The names of a strategy's own log columns (``Strategy.log_fields``; none if it has
+    no ``log_values``)."""
+    fields = getattr(strategy, "log_fields", ())
+    if not fields or not callable(getattr(strategy, "log_values", None)):
+        return ()
+    return tuple(str(f) for f in fields)
+
 class TeleopLoop:
     """Run with :meth:`run`; the result is :meth:`summary`."""
 
@@ -148,6 +157,9 @@ class TeleopLoop:
         self.cuts = 0
         self._master_n = parts.master.n_joints
         self.master_joints = np.zeros(self._master_n)
+        #: the strategy's own log columns (``Strategy.log_fields``) and their values
+        self._strategy_fields = strategy_log_fields(parts.strategy)
+        self._strategy_values = np.zeros(len(self._strategy_fields))
         self.buttons = 0
         self.status = RELEASED
         #: wall time of the cycles, s; of the start-up and warm-up before them, s
@@ -520,11 +532,15 @@ class TeleopLoop:
         r[k:k + 3] = self.push
         k += 3
         r[k] = self._compute_s * 1e6
+        ns = len(self._strategy_fields)
+        if ns:
+            self.p.strategy.log_values(self._strategy_values)
+            r[k + 1:k + 1 + ns] = self._strategy_values
         log.commit()
 
     @staticmethod
-    def log_columns(model: RobotModel, master_joints: int, rule_names: Sequence[str]
-                    ) -> list[str]:
+    def log_columns(model: RobotModel, master_joints: int, rule_names: Sequence[str],
+                    strategy_fields: Sequence[str] = ()) -> list[str]:
         nv = model.nv
         cols = ["t", *(f"master_j{i + 1}" for i in range(master_joints)), "buttons", "engaged",
                 *(f"strategy_q{i + 1}" for i in range(nv)),
@@ -532,7 +548,8 @@ class TeleopLoop:
                 *(f"sent_q{i + 1}" for i in range(nv)),
                 *(f"measured_q{i + 1}" for i in range(nv)),
                 *(f"margin_{n}" for n in rule_names), "tip_x", "tip_y", "tip_z",
-                "force_x", "force_y", "force_z", "push_x", "push_y", "push_z", "compute_us"]
+                "force_x", "force_y", "force_z", "push_x", "push_y", "push_z", "compute_us",
+                *(f"strategy_{n}" for n in strategy_fields)]
         return cols
 
     # -- the result ---------------------------------------------------------------------

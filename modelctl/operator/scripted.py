@@ -32,6 +32,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from modelctl.kinematics.stylus import stylus_direction
+from modelctl.operator.cartesian_hand import CartesianHand, fit_cartesian, point
 from modelctl.operator.estimator import ResponseModel
 from modelctl.operator.history import Follower, TimedRing
 from modelctl.operator.skill import OperatorSkill
@@ -166,6 +168,12 @@ class ScriptedOperator:
         self.rate_axes = np.zeros(_ARM, dtype=bool)
         self._rate: tuple[bool, ...] = (False,) * _ARM
         self._rate_any = False
+        #: the hand in Cartesian terms, once the probes showed that the cutter follows the
+        #: stylus point (a Cartesian strategy); None: the hand thinks in the Omni's joints
+        self.cartesian: CartesianHand | None = None
+        self._P_engage = np.zeros(3)
+        #: the hand's joints at the first engage (the cutter then points straight ahead)
+        self._first_engage: np.ndarray | None = None
         self._boost: Vec = (0.0, 0.0, 0.0)
         self._resume = "start"
         self.log: list[tuple[float, str]] = []
@@ -263,7 +271,9 @@ class ScriptedOperator:
         s2 = lo[2] if s2 < lo[2] else (up[2] if s2 > up[2] else s2)
         self.s = (s0, s1, s2)
         h1 = s1 + r1
-        if self._posed and self._set_armature is not None:
+        if self.cartesian is not None:
+            self._pose_cartesian(s0 + r0, h1, h1 + (s2 + r2))
+        elif self._posed and self._set_armature is not None:
             self._set_armature(s0 + r0, h1, h1 + (s2 + r2))
         else:
             pose = self._pose
@@ -276,9 +286,23 @@ class ScriptedOperator:
             self.hand.set_buttons(self.buttons)
             self._hand_buttons = self.buttons
 
+    def _pose_cartesian(self, theta1: float, theta2: float, theta3: float) -> None:
+        """Pose the hand with the stylus axis held along its direction (the gimbal)."""
+        assert self.cartesian is not None
+        self.cartesian.turn(self._tremor_dt or 0.0)
+        pose = self._pose
+        pose[0], pose[1], pose[2] = theta1, theta2, theta3
+        pose[3], pose[4] = self.cartesian.gimbal(theta1, theta3)
+        pose[5] = self.cartesian.roll
+        self.hand.set_joints(pose)
+
     def _press(self, buttons: int) -> None:
         if buttons & DEADMAN and not self.buttons & DEADMAN:
             self.s_engage = self.s
+            if self._first_engage is None:
+                self._first_engage = self.hand.read().joints.copy()
+            if self.cartesian is not None:
+                self._P_engage = point(self.s)
         self.buttons = buttons
 
     def _go(self, phase: str, t: float) -> None:
@@ -350,7 +374,9 @@ class ScriptedOperator:
         s0, s1, s2 = self.s
         e0, e1, e2 = self.s_engage
         d = (s0 - e0, s1 - e1, s2 - e2)
-        if self._rate_any:
+        if self.cartesian is not None:
+            x0, x1, x2 = self._cartesian_velocity(v)
+        elif self._rate_any:
             x0, x1, x2 = self._mixed(v, d, dt)
         else:
             db = self._d
@@ -375,6 +401,14 @@ class ScriptedOperator:
             return dist
         self.s = (n0, n1, n2)
         return dist
+
+    def _cartesian_velocity(self, v: np.ndarray) -> Vec:
+        """The armature joint velocity that moves the stylus point so that the cutter's
+        predicted velocity is ``v`` (the response model in stylus-point coordinates)."""
+        assert self.cartesian is not None
+        u = self.model.stylus_velocity(v, point(self.s) - self._P_engage, _HORIZON,
+                                       damping=0.02)
+        return self.cartesian.joint_velocity(self.s, np.array(u))
 
     def _mixed(self, v: np.ndarray, d: Vec, dt: float) -> Vec:
         """Position axes move the stylus at the velocity that gives ``v``; speed axes hold
@@ -455,7 +489,13 @@ class ScriptedOperator:
         held = bool(self.buttons & DEADMAN)
         s0, s1, s2 = self.s
         e0, e1, e2 = self.s_engage
-        self._hist.push(t, (s0, s1, s2, s0 - e0, s1 - e1, s2 - e2, 1.0 if held else 0.0))
+        if self.cartesian is not None:
+            P = point(self.s).tolist()
+            E = self._P_engage
+            self._hist.push(t, (P[0], P[1], P[2], P[0] - float(E[0]), P[1] - float(E[1]),
+                                P[2] - float(E[2]), 1.0 if held else 0.0))
+        else:
+            self._hist.push(t, (s0, s1, s2, s0 - e0, s1 - e1, s2 - e2, 1.0 if held else 0.0))
         phase = self.phase
         if t >= self._next_learn and phase not in ("start", "clutch", "done"):
             self._learn(t)
@@ -487,6 +527,9 @@ class ScriptedOperator:
                 return
             self._attempt = 0
             self._aim = self._normal3(k.aim_error)
+            if self.cartesian is not None:       # point the cutter into the station's face
+                normal = self.task.scene.stations[self._station].normal
+                self.cartesian.aim(math.asin(max(-1.0, min(1.0, float(normal[2])))))
             self._station_t = t
             self._go("transit", t)
         elif phase == "cut":
@@ -551,6 +594,44 @@ class ScriptedOperator:
         if rate.any():
             self.model.seed(M, R)
             self.model.structure = np.concatenate([~rate, rate])
+        else:
+            self._think_cartesian()
+
+    def _probe_steps(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per probe: how far the stylus point moved (3, n) and how far the cutter was
+        seen to move by the time it had settled (3, n)."""
+        origin = self._probe_origin
+        P0 = point(origin)
+        stylus, tip = [], []
+        for axis, sign, step, left, reached, end in self._marks:
+            mid = reached + 0.6 * (end - reached)
+            a, b = self._seen.at(left), self._seen.at(mid)
+            if a is None or b is None or step <= 0:
+                continue
+            goal = list(origin)
+            goal[axis] += sign * step
+            stylus.append(point(goal) - P0)
+            tip.append(np.array(b, dtype=float) - np.array(a, dtype=float))
+        if not stylus:
+            return np.zeros((3, 0)), np.zeros((3, 0))
+        return np.array(stylus).T, np.array(tip).T
+
+    def _think_cartesian(self) -> None:
+        """If the probes showed the cutter following the stylus point, turned and scaled
+        (:func:`~modelctl.operator.cartesian_hand.fit_cartesian`), aim in Cartesian terms
+        from now on: the response model in stylus-point coordinates, seeded with that map,
+        and the stylus pointing the way it points now."""
+        A = fit_cartesian(*self._probe_steps())
+        if A is None:
+            return
+        first = self._first_engage
+        self.cartesian = CartesianHand(stylus_direction(self.hand.read().joints), self._pose[5],
+                                       None if first is None else stylus_direction(first))
+        self.model = ResponseModel()
+        self.model.seed(A, np.zeros((3, _ARM)))
+        self.model.structure = np.array([True] * _ARM + [False] * _ARM)
+        self._hist = TimedRing(1024, 7)          # what it did, from now on in stylus points
+        self._P_engage = point(self.s_engage)
 
     def _run_move(self, t: float, dt: float) -> None:
         """Transit above the station, approach along its normal, align on the red wire;

@@ -30,13 +30,17 @@ i.e. the frame of the link the primitive belongs to. Meshes are certified on the
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from modelctl.model import RobotModel
 from modelctl.safety.geometry import Primitive, primitives
+from modelctl.safety.proof_cache import ProofCache, digest, source_digest
 from modelctl.safety.spheres import SphereModel
 from modelctl.safety.surfaces import surfaces
 
@@ -186,56 +190,116 @@ def certify_triangles(name: str, link: str, kind: str, triangles: np.ndarray,
     between them). On a triangle with centroid g and vertices v_i, every point lies within
     rho = max |v_i - g| of g, so f <= f(g) + rho there (f is 1-Lipschitz); a triangle is
     certified when that bound is <= 0, a counter-example is a vertex with f > 0, and the
-    others are split into four at their edge midpoints, down to ``min_size``.
+    others are split into four at their edge midpoints, down to ``min_size``. Compiled
+    (:func:`_certify_triangles`), depth first: the proven bound does not depend on the
+    order in which triangles are settled.
     """
-    centres = np.asarray(centres, dtype=float).reshape(-1, 3)
-    radii = np.asarray(radii, dtype=float)
+    centres = np.ascontiguousarray(centres, dtype=float).reshape(-1, 3)
+    radii = np.ascontiguousarray(radii, dtype=float)
     if centres.shape[0] == 0:
         return Enclosure(name, link, kind, "no spheres", 0, math.inf, math.inf, 0)
-    tris = np.asarray(triangles, dtype=float)
-    f_vertices = depth_function(tris.reshape(-1, 3), centres, radii)
-    k = int(np.argmax(f_vertices))
-    best, best_point = float(f_vertices[k]), tris.reshape(-1, 3)[k]
-    settled_bound = open_bound = -math.inf
-    evaluated = 0
-    while tris.shape[0]:
-        evaluated += tris.shape[0]
-        g = tris.mean(axis=1)
-        rho = np.sqrt(((tris - g[:, None, :]) ** 2).sum(axis=2)).max(axis=1)
-        f_g = depth_function(g, centres, radii)
-        j = int(np.argmax(f_g))
-        if f_g[j] > best:
-            best, best_point = float(f_g[j]), g[j]
-        upper = f_g + rho
-        settled = (upper <= best + tolerance) & ((upper <= 0.0) | (best > OUTSIDE))
-        if settled.any():
-            settled_bound = max(settled_bound, float(upper[settled].max()))
-        tris, upper = tris[~settled], upper[~settled]
-        if not tris.shape[0]:
-            break
-        if float(rho[~settled].max()) < min_size or 4 * tris.shape[0] > MAX_OPEN:
-            open_bound = float(upper.max())
-            break
-        a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
-        ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
-        tris = np.concatenate([np.stack(x, axis=1) for x in
-                               ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
+    tris = np.ascontiguousarray(triangles, dtype=float).reshape(-1, 3, 3)
+    point = np.zeros(3)
+    stats = np.zeros(4)
+    _certify_triangles(tris, centres, radii, tolerance, min_size, MAX_OPEN, point, stats)
+    best, settled_bound, open_bound, evaluated = stats
     bound = max(best, settled_bound, open_bound)
     if best > OUTSIDE:
         status = "not enclosed"
-        example: tuple[float, float, float] | None = tuple(float(v) for v in best_point)  # type: ignore[assignment]
+        example: tuple[float, float, float] | None = (float(point[0]), float(point[1]),
+                                                      float(point[2]))
     else:
         status = "enclosed" if bound <= 0.0 else "uncertain"
         example = None
-    return Enclosure(name, link, kind, status, int(centres.shape[0]), best, bound, evaluated,
-                     example)
+    return Enclosure(name, link, kind, status, int(centres.shape[0]), float(best),
+                     float(bound), int(evaluated), example)
+
+
+@njit(cache=True, nogil=True)
+def _depth_at(x0, x1, x2, centres, radii):  # pragma: no cover - compiled
+    f = math.inf
+    for k in range(centres.shape[0]):
+        d0, d1, d2 = x0 - centres[k, 0], x1 - centres[k, 1], x2 - centres[k, 2]
+        v = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) - radii[k]
+        if v < f:
+            f = v
+    return f
+
+
+@njit(cache=True, nogil=True)
+def _certify_triangles(tris, centres, radii, tolerance, min_size, max_open, point, stats
+                       ):  # pragma: no cover - compiled
+    """The branch and bound of :func:`certify_triangles`: stats = (best f found, max
+    upper bound of the settled triangles, of those left open, triangles evaluated);
+    ``point`` the point of the best f."""
+    best = -math.inf
+    for t in range(tris.shape[0]):
+        for v in range(3):
+            f = _depth_at(tris[t, v, 0], tris[t, v, 1], tris[t, v, 2], centres, radii)
+            if f > best:
+                best = f
+                point[0], point[1], point[2] = tris[t, v, 0], tris[t, v, 1], tris[t, v, 2]
+    settled = -math.inf
+    open_bound = -math.inf
+    evaluated = 0
+    capacity = tris.shape[0] + 3 * 80 + 8
+    stack = np.empty((capacity, 3, 3))
+    stack[:tris.shape[0]] = tris
+    top = tris.shape[0]
+    while top > 0:
+        top -= 1
+        a0, a1, a2 = stack[top, 0, 0], stack[top, 0, 1], stack[top, 0, 2]
+        b0, b1, b2 = stack[top, 1, 0], stack[top, 1, 1], stack[top, 1, 2]
+        c0, c1, c2 = stack[top, 2, 0], stack[top, 2, 1], stack[top, 2, 2]
+        evaluated += 1
+        g0, g1, g2 = (a0 + b0 + c0) / 3.0, (a1 + b1 + c1) / 3.0, (a2 + b2 + c2) / 3.0
+        rho = math.sqrt((a0 - g0) ** 2 + (a1 - g1) ** 2 + (a2 - g2) ** 2)
+        rho = max(rho, math.sqrt((b0 - g0) ** 2 + (b1 - g1) ** 2 + (b2 - g2) ** 2))
+        rho = max(rho, math.sqrt((c0 - g0) ** 2 + (c1 - g1) ** 2 + (c2 - g2) ** 2))
+        f = _depth_at(g0, g1, g2, centres, radii)
+        if f > best:
+            best = f
+            point[0], point[1], point[2] = g0, g1, g2
+        upper = f + rho
+        if upper <= best + tolerance and (upper <= 0.0 or best > OUTSIDE):
+            settled = max(settled, upper)
+            continue
+        if rho < min_size or evaluated > max_open or top + 4 > capacity:
+            open_bound = max(open_bound, upper)
+            continue
+        ab0, ab1, ab2 = (a0 + b0) / 2, (a1 + b1) / 2, (a2 + b2) / 2
+        bc0, bc1, bc2 = (b0 + c0) / 2, (b1 + c1) / 2, (b2 + c2) / 2
+        ca0, ca1, ca2 = (c0 + a0) / 2, (c1 + a1) / 2, (c2 + a2) / 2
+        for child in range(4):
+            s = stack[top]
+            if child == 0:
+                p0, p1, p2 = (a0, a1, a2), (ab0, ab1, ab2), (ca0, ca1, ca2)
+            elif child == 1:
+                p0, p1, p2 = (ab0, ab1, ab2), (b0, b1, b2), (bc0, bc1, bc2)
+            elif child == 2:
+                p0, p1, p2 = (ca0, ca1, ca2), (bc0, bc1, bc2), (c0, c1, c2)
+            else:
+                p0, p1, p2 = (ab0, ab1, ab2), (bc0, bc1, bc2), (ca0, ca1, ca2)
+            for i in range(3):
+                s[0, i] = p0[i]
+                s[1, i] = p1[i]
+                s[2, i] = p2[i]
+            top += 1
+    stats[0] = best
+    stats[1] = settled
+    stats[2] = open_bound
+    stats[3] = evaluated
 
 
 def check_enclosure(model: RobotModel, spheres: SphereModel, tolerance: float = TOLERANCE,
-                    min_size: float = MIN_SIZE) -> tuple[Enclosure, ...]:
-    """The certificate of every collision geometry of ``model`` against its body's spheres."""
+                    min_size: float = MIN_SIZE, cache: ProofCache | None = None
+                    ) -> tuple[Enclosure, ...]:
+    """The certificate of every collision geometry of ``model`` against its body's spheres;
+    with a ``cache`` (:mod:`.proof_cache`), each element's certificate is read back when
+    its geometry, spheres and tolerances (and this module) are those it was proven for."""
     prims = {p.index: p for p in primitives(model)}
     meshes = {s.index: s for s in surfaces(model) if s.kind == "mesh"}
+    source = source_digest(__file__) if cache is not None else ""
     out = []
     for k, obj in enumerate(model.geometry.geometryObjects):
         prim = prims.get(k)
@@ -246,14 +310,30 @@ def check_enclosure(model: RobotModel, spheres: SphereModel, tolerance: float = 
                                      "not certifiable", 0, math.nan, math.nan, 0))
                 continue
             mine = spheres.joints == surf.joint
-            out.append(certify_triangles(surf.name, surf.link, "mesh", surf.triangles,
-                                         spheres.local[mine], spheres.radii[mine], tolerance,
-                                         min_size))
+            args = (surf.name, surf.link, "mesh", surf.triangles, spheres.local[mine],
+                    spheres.radii[mine], tolerance, min_size)
+            out.append(_cached(cache, source, certify_triangles, args))
             continue
         mine = spheres.joints == prim.joint
-        out.append(certify(prim, spheres.local[mine], spheres.radii[mine], tolerance,
-                           min_size))
+        out.append(_cached(cache, source, certify,
+                           (prim, spheres.local[mine], spheres.radii[mine], tolerance,
+                            min_size)))
     return tuple(out)
+
+
+def _cached(cache: ProofCache | None, source: str, prove, args: tuple) -> Enclosure:
+    """``prove(*args)``, or its answer from ``cache`` (keyed by every argument)."""
+    if cache is None:
+        return prove(*args)
+    key = digest(source, prove.__name__, *args)
+    hit = cache.load("enclosure", key)
+    if isinstance(hit, dict):
+        with contextlib.suppress(TypeError, ValueError):
+            ce = hit.get("counterexample")
+            return Enclosure(**{**hit, "counterexample": tuple(ce) if ce else None})
+    result = prove(*args)
+    cache.store("enclosure", key, dataclasses.asdict(result))
+    return result
 
 
 def worst_by_link(results: tuple[Enclosure, ...]) -> dict[str, float]:

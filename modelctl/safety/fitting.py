@@ -31,14 +31,13 @@ A sphere element is covered by itself grown by the clearance.
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
+from numba import njit
 
 from modelctl.errors import ConfigError
 from modelctl.model import RobotModel
@@ -86,10 +85,38 @@ def union_volume(centres: np.ndarray, radii: np.ndarray, samples: int = VOLUME_S
     lo = (centres - radii[:, None]).min(axis=0)
     hi = (centres + radii[:, None]).max(axis=0)
     u = _halton(samples)
-    x = lo + u * (hi - lo)
-    d = np.sqrt(((x[:, None, :] - centres[None]) ** 2).sum(axis=2))
-    inside = (d <= radii[None]).any(axis=1)
-    return float(inside.mean() * np.prod(hi - lo))
+    inside = _inside_fraction(u, lo, hi - lo, np.ascontiguousarray(centres, dtype=float),
+                              np.ascontiguousarray(radii, dtype=float))
+    return float(inside * np.prod(hi - lo))
+
+
+@njit(cache=True, nogil=True)
+def _inside_fraction(u, lo, size, centres, radii):  # pragma: no cover - compiled
+    """The fraction of the points lo + u * size inside some sphere."""
+    inside = 0
+    for i in range(u.shape[0]):
+        x0 = lo[0] + u[i, 0] * size[0]
+        x1 = lo[1] + u[i, 1] * size[1]
+        x2 = lo[2] + u[i, 2] * size[2]
+        for k in range(centres.shape[0]):
+            d0, d1, d2 = x0 - centres[k, 0], x1 - centres[k, 1], x2 - centres[k, 2]
+            if d0 * d0 + d1 * d1 + d2 * d2 <= radii[k] * radii[k]:
+                inside += 1
+                break
+    return inside / u.shape[0]
+
+
+@njit(cache=True, nogil=True)
+def _nearest(points, centres, owner):  # pragma: no cover - compiled
+    """Each point's nearest centre."""
+    for i in range(points.shape[0]):
+        best, k_best = math.inf, 0
+        for k in range(centres.shape[0]):
+            d = ((points[i, 0] - centres[k, 0]) ** 2 + (points[i, 1] - centres[k, 1]) ** 2
+                 + (points[i, 2] - centres[k, 2]) ** 2)
+            if d < best:
+                best, k_best = d, k
+        owner[i] = k_best
 
 
 @functools.lru_cache(maxsize=4)
@@ -107,21 +134,37 @@ def _halton(n: int) -> np.ndarray:
 
 
 def enclosing_ball(points: np.ndarray) -> tuple[np.ndarray, float]:
-    """A small ball enclosing ``points`` (N, 3): Badoiu-Clarkson, then the exact reach.
+    """A small ball enclosing ``points`` (N, 3): Badoiu-Clarkson iterations (each moves
+    the centre towards the farthest point), then the exact reach; compiled."""
+    pts = np.ascontiguousarray(points, dtype=float).reshape(-1, 3)
+    centre = np.zeros(3)
+    radius = _enclosing_ball(pts, BALL_ITERATIONS, centre)
+    return centre, float(radius)
 
-    Only the convex hull's vertices matter for an enclosing ball, so the iterations run on
-    those (all points when the hull is degenerate, e.g. a flat face).
-    """
-    if points.shape[0] > 8:
-        with contextlib.suppress(QhullError):
-            points = points[ConvexHull(points).vertices]
-    c = points.mean(axis=0)
-    for i in range(1, BALL_ITERATIONS + 1):
-        d = points - c
-        far = points[np.argmax(np.einsum("ij,ij->i", d, d))]
-        c = c + (far - c) / (i + 1)
-    d = points - c
-    return c, float(np.sqrt(np.einsum("ij,ij->i", d, d).max()))
+
+@njit(cache=True, nogil=True)
+def _enclosing_ball(points, iterations, c):  # pragma: no cover - compiled
+    n = points.shape[0]
+    for k in range(3):
+        c[k] = 0.0
+        for i in range(n):
+            c[k] += points[i, k]
+        c[k] /= n
+    for it in range(1, iterations + 1):
+        far, best = 0, -1.0
+        for i in range(n):
+            d = ((points[i, 0] - c[0]) ** 2 + (points[i, 1] - c[1]) ** 2
+                 + (points[i, 2] - c[2]) ** 2)
+            if d > best:
+                best, far = d, i
+        for k in range(3):
+            c[k] += (points[far, k] - c[k]) / (it + 1)
+    best = 0.0
+    for i in range(n):
+        d = (points[i, 0] - c[0]) ** 2 + (points[i, 1] - c[1]) ** 2 + (points[i, 2] - c[2]) ** 2
+        if d > best:
+            best = d
+    return math.sqrt(best)
 
 
 def _slabs(points: np.ndarray, k: int, grow: float) -> tuple[np.ndarray, np.ndarray]:
@@ -148,9 +191,10 @@ def _clusters(points: np.ndarray, centres: np.ndarray, grow: float,
     centre), each sphere becomes the enclosing ball of its points; keeps the best round."""
     best_c, best_r, best_v = centres, None, math.inf
     c = centres
+    pts = np.ascontiguousarray(points, dtype=float)
+    owner = np.zeros(pts.shape[0], dtype=np.int64)
     for _ in range(rounds):
-        d = np.sqrt(((points[:, None, :] - c[None]) ** 2).sum(axis=2))
-        owner = np.argmin(d, axis=1)
+        _nearest(pts, np.ascontiguousarray(c, dtype=float), owner)
         cs, rs = [], []
         for k in range(c.shape[0]):
             mine = points[owner == k]

@@ -18,6 +18,15 @@ one and the cycle time, and returns the configuration to send and a :class:`Verd
   always feasible (dq = 0 satisfies it), so ``held_infeasible`` then means the solver
   failed, and its detail says so.
 
+With ``[damper] enabled`` a velocity damper (:mod:`.rules.damper`) is the last rule: it
+limits how fast the obstacle distances may shrink near an obstacle. With the QP layer its
+rows enter the QP like any rule's; without it, a command that fails a rule (the damper or
+an obstacle it would have run into) is scaled toward q_prev by the fraction the damper
+allows (each distance taken as linear along the step) and checked exactly again, halving
+the fraction up to :data:`BACKTRACK` times; the verdict is then ``projected`` with a
+detail that says so, else q_prev is held as without the damper. Without the damper
+nothing of this runs.
+
 The guard is built once from a model and its configuration; each call allocates nothing
 it can reuse (the returned array and the verdict are overwritten by the next call).
 """
@@ -42,6 +51,7 @@ from modelctl.safety.rules import (
     TableTop,
     VelocityLimits,
 )
+from modelctl.safety.rules.damper import VelocityDamper
 from modelctl.safety.settings import GuardSettings, SafetySettings
 from modelctl.safety.spheres import SphereModel
 from modelctl.safety.state import SafetyState
@@ -73,12 +83,15 @@ class SafetyGuard:
         self.out = np.zeros(model.nv)
         self.projection = (Projection(model.nv, self.rules, self.settings, model.joint_names)
                            if self.settings.qp else None)
+        #: the velocity damper, if one of the rules is (the QP-less path scales for it)
+        self.damper = next((r for r in self.rules if isinstance(r, VelocityDamper)), None)
 
     @classmethod
     def from_config(cls, model: RobotModel, config: RobotConfig, qp: bool | None = None,
-                    solver: str | None = None, extra_rules: Sequence[Rule] = ()
-                    ) -> SafetyGuard:
-        """The guard of the configuration beside the URDF (``qp``/``solver`` override it).
+                    solver: str | None = None, extra_rules: Sequence[Rule] = (),
+                    damper: bool | None = None) -> SafetyGuard:
+        """The guard of the configuration beside the URDF (``qp``/``solver``/``damper``
+        override it; ``damper``: the ``[damper]`` rule on or off).
 
         ``extra_rules`` (e.g. one per wire station of a scene) come after the built-in
         rules, are checked exactly like them and enter the QP with their rows and boxes.
@@ -103,8 +116,14 @@ class SafetyGuard:
             rules.append(SelfCollision(spheres, safety.guard.pairs_in_qp))
         sc = safety.self_collision
         if sc is not None and sc.exact:           # only then: the Schunk guard is untouched
-            rules.append(ExactPairs(model, sc.exact, sc.exact_distance, where=str(where)))
+            rules.append(ExactPairs.from_settings(model, sc, where=str(where)))
         rules.extend(extra_rules)
+        ds = safety.damper
+        if ds.enabled if damper is None else damper:
+            obstacles = [r for r in rules if not isinstance(r, JointLimits | VelocityLimits)]
+            rules.append(VelocityDamper(model, spheres, points, obstacles, gain=ds.gain,
+                                        influence=ds.influence, security=ds.security,
+                                        rows=ds.rows))
         settings = safety.guard
         if qp is not None or solver is not None:
             settings = GuardSettings(qp=settings.qp if qp is None else qp,
@@ -195,6 +214,8 @@ class SafetyGuard:
                 self._remember(self.state)
             return self.out, v
         if self.projection is None or not project:
+            if project and self.damper is not None:
+                return self._scaled(q_prev, cmd, dt, first)
             self._decide(self.state, first)
             return self.out, v
 
@@ -224,6 +245,29 @@ class SafetyGuard:
                 break                 # shorter steps cannot mend an unsafe start
             self._dq *= 0.5
         self._decide(self.state, first, Status.HELD_UNSAFE_SOLUTION)
+        return self.out, v
+
+    def _scaled(self, q_prev: np.ndarray, cmd: np.ndarray, dt: float, first: int
+                ) -> tuple[np.ndarray, Verdict]:
+        """Without the QP: the step to ``cmd`` (refused by rule ``first``, evaluated in
+        ``self.state``) shortened to what the damper allows, checked exactly."""
+        assert self.damper is not None
+        v = self.verdict
+        s = self.damper.scale(self.state)
+        candidate, step = self._candidate, self._dq
+        np.subtract(cmd, q_prev, out=step)
+        for _ in range(BACKTRACK + 1):
+            if s <= 0.0:
+                break
+            np.multiply(step, s, out=candidate)
+            candidate += q_prev
+            if self._margins(self.state.evaluate(candidate, q_prev, dt), v.margins) < 0:
+                self._projected(candidate)
+                v.rule, v.detail = self.damper.name, f"step scaled to {s:.3f} by the damper"
+                return self.out, v
+            s *= 0.5
+        self._margins(self.state.evaluate(cmd, q_prev, dt), v.margins)
+        self._decide(self.state, first)
         return self.out, v
 
     def _projected(self, q: np.ndarray) -> tuple[np.ndarray, Verdict]:

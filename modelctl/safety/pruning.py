@@ -29,12 +29,13 @@ and offset); a revolute joint's interval wider than a turn is one turn; a pair t
 on an unbounded prismatic joint is kept.
 
 The result depends only on the kinematic tree, the joint limits and the spheres, so it is
-computed once per sphere model (and memoised in the process, since tests and tools build
-the same model many times).
+computed once per sphere pair and memoised in the process, pair by pair (tests and tools
+build the same model many times, and ``spheres fit`` many models that share most pairs).
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
 
@@ -43,13 +44,16 @@ from numba import njit
 
 from modelctl.kinematics.chain import Chain
 from modelctl.safety import kernels
+from modelctl.safety.proof_cache import ProofCache, digest, source_digest
 
 #: boxes one pair may take before it is kept as undecided
 MAX_BOXES = 5_000
 #: depth of the branch-and-bound stack (boxes pending at once)
 MAX_STACK = 512
 
-_memo: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+#: per kinematic tree and joint box: every pair proven so far, keyed by its two centres
+#: (joint, position) and contact distance
+_memo: dict[bytes, dict[bytes, tuple[bool, int]]] = {}
 
 
 def joint_intervals(lower: np.ndarray, upper: np.ndarray, table: np.ndarray
@@ -67,25 +71,50 @@ def joint_intervals(lower: np.ndarray, upper: np.ndarray, table: np.ndarray
 
 def far_pairs(chain: Chain, lower: np.ndarray, upper: np.ndarray, joints: np.ndarray,
               local: np.ndarray, pair_i: np.ndarray, pair_j: np.ndarray,
-              limit: np.ndarray, max_boxes: int = MAX_BOXES) -> tuple[np.ndarray, np.ndarray]:
+              limit: np.ndarray, max_boxes: int = MAX_BOXES, cache: ProofCache | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
     """(proven, boxes): per pair, whether it provably never overlaps inside the limits
-    (|c_i - c_j| > limit everywhere), and the boxes its proof (or refutation) took."""
+    (|c_i - c_j| > limit everywhere), and the boxes its proof (or refutation) took. With a
+    ``cache`` (:mod:`.proof_cache`) the pairs proven for this tree in earlier runs are read
+    back (one entry per tree, joint intervals and this module's source) and new ones added."""
     table = kernels.pack_chain(chain)
     lo, hi = joint_intervals(lower, upper, table)
-    key = hashlib.sha1(b"".join(np.ascontiguousarray(a, dtype=float).tobytes() for a in (
-        table, lo, hi, joints, local, pair_i, pair_j, limit)) + str(max_boxes).encode()
-    ).digest()
-    if key not in _memo:
-        proven = np.zeros(len(pair_i), dtype=np.bool_)
-        boxes = np.zeros(len(pair_i), dtype=np.int64)
-        _prove_all(table, lo, hi, np.asarray(joints, dtype=np.int64),
-                   np.ascontiguousarray(local, dtype=float),
-                   np.asarray(pair_i, dtype=np.int64), np.asarray(pair_j, dtype=np.int64),
-                   np.asarray(limit, dtype=float), max_boxes, proven, boxes)
-        proven.setflags(write=False)
-        boxes.setflags(write=False)
-        _memo[key] = (proven, boxes)
-    return _memo[key]
+    tree = hashlib.sha1(b"".join(np.ascontiguousarray(a, dtype=float).tobytes()
+                                 for a in (table, lo, hi)) + str(max_boxes).encode()).digest()
+    known = _memo.setdefault(tree, {})
+    key = digest(source_digest(__file__), tree) if cache is not None else ""
+    on_disk: set[bytes] = set()
+    if cache is not None:
+        stored = cache.load("pruning", key)
+        if isinstance(stored, dict):
+            for k, v in stored.items():
+                with contextlib.suppress(TypeError, ValueError):
+                    known.setdefault(bytes.fromhex(k), (bool(v[0]), int(v[1])))
+                    on_disk.add(bytes.fromhex(k))
+    joints = np.asarray(joints, dtype=np.int64)
+    local = np.ascontiguousarray(local, dtype=float)
+    pair_i, pair_j = np.asarray(pair_i, dtype=np.int64), np.asarray(pair_j, dtype=np.int64)
+    limit = np.asarray(limit, dtype=float)
+    # a pair is the same problem whichever model it comes from: its two centres and limit
+    rows = np.column_stack([joints[pair_i], local[pair_i], joints[pair_j], local[pair_j],
+                            limit]) if len(pair_i) else np.zeros((0, 9))
+    keys = [r.tobytes() for r in np.ascontiguousarray(rows)]
+    todo = np.array([k not in known for k in keys], dtype=bool)
+    if todo.any():
+        idx = np.flatnonzero(todo)
+        proven = np.zeros(idx.size, dtype=np.bool_)
+        boxes = np.zeros(idx.size, dtype=np.int64)
+        _prove_all(table, lo, hi, joints, local, pair_i[idx], pair_j[idx], limit[idx],
+                   max_boxes, proven, boxes)
+        for k, p, b in zip(idx, proven, boxes, strict=True):
+            known[keys[k]] = (bool(p), int(b))
+    if cache is not None and not on_disk.issuperset(keys):    # proven here or in-process
+        cache.store("pruning", key, {k.hex(): list(v) for k, v in known.items()})
+    proven = np.array([known[k][0] for k in keys], dtype=np.bool_)
+    boxes = np.array([known[k][1] for k in keys], dtype=np.int64)
+    proven.setflags(write=False)
+    boxes.setflags(write=False)
+    return proven, boxes
 
 
 @njit(cache=True)

@@ -17,15 +17,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from modelctl.kinematics.chain import Chain
 from modelctl.model import RobotModel
 from modelctl.safety.acm import PairSamples
 from modelctl.safety.fitting import FittedElement, Fitter, link_centres
+from modelctl.safety.sampled import sphere_overlaps
 from modelctl.safety.settings import SelfCollisionSettings, SphereSpec
 from modelctl.safety.spheres import SphereModel, body_names
-
-#: configurations per pass of the judgement
-CHUNK = 1000
 
 
 @dataclass(frozen=True)
@@ -56,25 +53,24 @@ def sphere_model(model: RobotModel, fitted: tuple[FittedElement, ...], clearance
                   for f in fitted)
     settings = SelfCollisionSettings(buffer=buffer, clearance=clearance, ignore=ignore,
                                      spheres=specs, exact=exact)
-    return SphereModel.from_settings(model, settings)
+    return SphereModel.from_settings(model, settings, prune=False)
 
 
-def judge(model: RobotModel, spheres: SphereModel, samples: PairSamples
+def judge(model: RobotModel, spheres: SphereModel, samples: PairSamples,
+          hit: np.ndarray | None = None, exact_rejected: np.ndarray | None = None
           ) -> tuple[float, dict[tuple[str, str], int], dict[tuple[str, str], int],
                      dict[tuple[str, str], float]]:
-    """(false-alarm rate, overlaps, false alarms, own false-alarm fraction) per body pair."""
-    chain = Chain.from_model(model)
+    """(false-alarm rate, overlaps, false alarms, own false-alarm fraction) per body pair.
+
+    ``hit`` (N,): the samples whose judged geometry collides (default: any pair the
+    spheres check); ``exact_rejected`` (N,): the samples the exact pairs reject, which
+    count as rejected with the spheres' own."""
     n = len(samples.q)
-    over = np.zeros((n, len(spheres.body_pairs)), dtype=bool)
-    for start in range(0, n, CHUNK):        # (chunk, P) margins stay small
-        R, p = chain.forward(samples.q[start:start + CHUNK])
-        margins = spheres.pair_margins(spheres.world_centres(R, p))
-        for code in range(len(spheres.body_pairs)):
-            over[start:start + CHUNK, code] = (margins[:, spheres.pair_code == code] < 0
-                                               ).any(axis=1)
+    over = sphere_overlaps(model, spheres, samples.q)
     column = {pair: k for k, pair in enumerate(samples.pairs)}
-    checked = [column[pair] for pair in spheres.body_pairs if pair in column]
-    hit = samples.hits[:, checked].any(axis=1) if checked else np.zeros(n, dtype=bool)
+    if hit is None:
+        checked = [column[pair] for pair in spheres.body_pairs if pair in column]
+        hit = samples.hits[:, checked].any(axis=1) if checked else np.zeros(n, dtype=bool)
     overlaps, blame, own = {}, {}, {}
     for code, pair in enumerate(spheres.body_pairs):
         o = over[:, code]
@@ -83,23 +79,27 @@ def judge(model: RobotModel, spheres: SphereModel, samples: PairSamples
         apart = ~samples.hits[:, column[pair]] if pair in column else np.ones(n, dtype=bool)
         own[pair] = float((o & apart).sum() / max(1, apart.sum()))
     rejected = over.any(axis=1)
+    if exact_rejected is not None:
+        rejected = rejected | exact_rejected
     return float((rejected & ~hit).mean()), overlaps, blame, own
 
 
 def refine(model: RobotModel, fitter: Fitter, samples: PairSamples, max_spheres: int,
            buffer: float, ignore: tuple[tuple[str, str], ...], target: float,
-           max_rounds: int = 16, exact: tuple[tuple[str, str], ...] = ()) -> Judged:
+           max_rounds: int = 16, exact: tuple[tuple[str, str], ...] = (),
+           hit: np.ndarray | None = None, exact_rejected: np.ndarray | None = None
+           ) -> Judged:
     """Add spheres where false alarms come from, until the rate is at most ``target``.
 
     Neither ``ignore`` nor ``exact`` pairs are checked by spheres, so no sphere is spent on
-    them."""
+    them; ``hit`` and ``exact_rejected`` as :func:`judge` takes them."""
     minimum: dict[str, int] = {}
     fitted = fitter.choose(max_spheres, minimum=minimum)
     rounds = 0
     frozen: set[tuple[str, str]] = set()
     while True:
         spheres = sphere_model(model, fitted, fitter.clearance, buffer, ignore, exact)
-        rate, overlaps, blame, own = judge(model, spheres, samples)
+        rate, overlaps, blame, own = judge(model, spheres, samples, hit, exact_rejected)
         if rate <= target or rounds >= max_rounds:
             break
         open_pairs = [p for p in blame if p not in frozen and blame[p] > 0]

@@ -1,9 +1,10 @@
 """The safety sections of the configuration beside the URDF.
 
-``[limits]``, ``[table]``, ``[self_collision]`` (with its ``[[self_collision.spheres]]``) and
-``[guard]``; read and checked by :func:`modelctl.config.load_config`. Names that refer to
-the URDF (geometry, links, frames) are checked when the safety layer is built on a model
-(:func:`modelctl.safety.guard.SafetyGuard.from_config`), with errors that name this file.
+``[limits]``, ``[table]``, ``[self_collision]`` (with its ``[[self_collision.spheres]]``),
+``[guard]`` and ``[damper]``; read and checked by :func:`modelctl.config.load_config`. Names
+that refer to the URDF (geometry, links, frames) are checked when the safety layer is built
+on a model (:func:`modelctl.safety.guard.SafetyGuard.from_config`), with errors that name
+this file.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from modelctl.errors import ConfigError
 from modelctl.tomltable import Table as _Table
 
 #: the sections this module reads
-SAFETY_SECTIONS = ("limits", "table", "self_collision", "guard")
+SAFETY_SECTIONS = ("limits", "table", "self_collision", "guard", "damper")
 
 
 class ToolFrames(Protocol):
@@ -71,6 +72,20 @@ class SphereSpec:
 
 
 @dataclass(frozen=True)
+class PieceSpec:
+    """One ``[[self_collision.pieces]]`` entry: how a mesh element is cut into convex pieces
+    for the exact pairs (written by ``modelctl spheres fit``; :mod:`modelctl.safety.convex`)."""
+
+    #: "link/name" of a URDF mesh element
+    element: str
+    #: its triangles are refined to at most this edge length before the cuts (m)
+    edge: float
+    #: [piece, nx, ny, nz, offset] in the frame of the element's link: the part of that
+    #: piece at n . x >= offset becomes a new piece
+    cuts: tuple[tuple[int, float, float, float, float], ...] = ()
+
+
+@dataclass(frozen=True)
 class SelfCollisionSettings:
     """``[self_collision]``: the sphere model of thesis §8.2."""
 
@@ -87,6 +102,8 @@ class SelfCollisionSettings:
     exact: tuple[tuple[str, str], ...] = ()
     #: an exact pair is in collision closer than this (m); None: the sphere ``buffer``
     exact_buffer: float | None = None
+    #: how mesh elements of the exact pairs are cut into convex pieces
+    pieces: tuple[PieceSpec, ...] = ()
 
     @property
     def exact_distance(self) -> float:
@@ -112,12 +129,29 @@ class GuardSettings:
 
 
 @dataclass(frozen=True)
+class DamperSettings:
+    """``[damper]``: the velocity damper rule (:mod:`modelctl.safety.rules.damper`)."""
+
+    #: off by default: the guard then behaves as without this section
+    enabled: bool = False
+    #: γ of ḋ >= −γ (d − d_s), 1/s
+    gain: float = 10.0
+    #: distances below this (m) are damped
+    influence: float = 0.05
+    #: d_s: the distance the approach slows toward (m, net of each rule's own margin)
+    security: float = 0.0
+    #: how many of the nearest distances enter the QP each cycle
+    rows: int = 8
+
+
+@dataclass(frozen=True)
 class SafetySettings:
     path: Path | None = None
     limits: LimitsSettings = field(default_factory=LimitsSettings)
     table: TableSettings | None = field(default_factory=TableSettings)
     self_collision: SelfCollisionSettings | None = None
     guard: GuardSettings = field(default_factory=GuardSettings)
+    damper: DamperSettings = field(default_factory=DamperSettings)
 
 
 def _limits(path: Path, data: object) -> LimitsSettings:
@@ -202,6 +236,29 @@ def _link_pairs(path: Path, t: _Table, key: str) -> tuple[tuple[str, str], ...]:
     return tuple((a, b) for a, b in raw)
 
 
+def _piece(path: Path, k: int, data: dict[str, Any]) -> PieceSpec:
+    t = _Table(path, f"self_collision.pieces #{k + 1}", data)
+    element = t.string("element", required=True)
+    edge = t.number("edge", positive=True)
+    t.used.add("cuts")
+    raw = t.data.get("cuts", [])
+    t.done()
+    where = f"{path}: [[self_collision.pieces]] #{k + 1} ({element}) cuts"
+    ok = isinstance(raw, list) and all(
+        isinstance(c, list) and len(c) == 5
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in c)
+        and isinstance(c[0], int) and 0 <= c[0] <= i and any(c[1:4])
+        for i, c in enumerate(raw))
+    if not ok:
+        raise ConfigError(f"{where} must be a list of [piece, nx, ny, nz, offset] with piece "
+                          "an existing piece number (0 .. cuts so far) and n not zero; "
+                          "re-run modelctl spheres fit to write them")
+    assert element is not None
+    return PieceSpec(element=element, edge=edge,
+                     cuts=tuple((int(c[0]), float(c[1]), float(c[2]), float(c[3]),
+                                 float(c[4])) for c in raw))
+
+
 def _self_collision(path: Path, data: object) -> SelfCollisionSettings:
     t = _Table(path, "self_collision", data)
     buffer = t.number_or("buffer", 0.005, minimum=0.0)
@@ -211,6 +268,7 @@ def _self_collision(path: Path, data: object) -> SelfCollisionSettings:
     exact_buffer = (t.number_or("exact_buffer", buffer, minimum=0.0)
                     if "exact_buffer" in t.data else None)
     specs = tuple(_sphere(path, k, d) for k, d in enumerate(t.tables("spheres")))
+    pieces = tuple(_piece(path, k, d) for k, d in enumerate(t.tables("pieces")))
     t.done()
     if not specs:
         raise ConfigError(f"{path}: [self_collision] has no [[self_collision.spheres]]; "
@@ -222,7 +280,8 @@ def _self_collision(path: Path, data: object) -> SelfCollisionSettings:
                               "ignore and exact; keep it in exact (checked on its geometry) "
                               "or in ignore (never checked), not both")
     return SelfCollisionSettings(buffer=buffer, clearance=clearance, ignore=ignore,
-                                 spheres=specs, exact=exact, exact_buffer=exact_buffer)
+                                 spheres=specs, exact=exact, exact_buffer=exact_buffer,
+                                 pieces=pieces)
 
 
 def _guard(path: Path, data: object) -> GuardSettings:
@@ -244,6 +303,20 @@ def _guard(path: Path, data: object) -> GuardSettings:
     return out
 
 
+def _damper(path: Path, data: object) -> DamperSettings:
+    t = _Table(path, "damper", data)
+    out = DamperSettings(enabled=t.boolean("enabled", False),
+                         gain=t.number_or("gain", 10.0, positive=True),
+                         influence=t.number_or("influence", 0.05, positive=True),
+                         security=t.number_or("security", 0.0, minimum=0.0),
+                         rows=t.integer_or("rows", 8, minimum=1))
+    t.done()
+    if not out.security < out.influence:
+        raise ConfigError(f"{path}: [damper] security = {out.security} must be less than "
+                          f"influence = {out.influence} (m): the damper acts between them")
+    return out
+
+
 def read_safety(path: Path, raw: dict[str, Any], model: ToolFrames) -> SafetySettings:
     """The safety sections of one parsed configuration file (defaults where absent)."""
     return SafetySettings(
@@ -253,4 +326,5 @@ def read_safety(path: Path, raw: dict[str, Any], model: ToolFrames) -> SafetySet
         self_collision=(_self_collision(path, raw["self_collision"])
                         if "self_collision" in raw else None),
         guard=_guard(path, raw.get("guard", {})),
+        damper=_damper(path, raw.get("damper", {})),
     )

@@ -12,11 +12,14 @@ from __future__ import annotations
 import os
 import re
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+
+import numpy as np
 
 from modelctl.model import RobotModel
 from modelctl.safety.acm import PairEvidence
+from modelctl.safety.convex import ElementPieces
 from modelctl.safety.fitting import FittedElement, link_centres
 
 _HEADER = re.compile(r"^\s*\[\[?\s*([A-Za-z0-9_.\-]+)\s*\]\]?")
@@ -27,9 +30,26 @@ def _num(v: float) -> str:
     return "0.0" if text in ("0", "-0") else text
 
 
+def link_frame_cuts(model: RobotModel, pieces: ElementPieces) -> list[list[float]]:
+    """The cuts of a mesh's pieces (joint frame) in the frame of the element's link."""
+    link = pieces.name.split("/", 1)[0]
+    frame = model.pin.frames[model.pin.getFrameId(link)]
+    R, t = np.array(frame.placement.rotation), np.array(frame.placement.translation)
+    if int(frame.parentJoint) != pieces.joint:
+        R, t = np.eye(3), np.zeros(3)
+    out = []
+    for g, nx, ny, nz, o in pieces.cuts:
+        n = np.array([nx, ny, nz])
+        out.append([int(g), *(float(v) for v in R.T @ n), float(o - n @ t)])
+    return out
+
+
 def self_collision_text(model: RobotModel, fitted: Sequence[FittedElement],
                         evidence: Sequence[PairEvidence], clearance: float, buffer: float,
-                        note: str) -> str:
+                        note: str, exact_buffer: float | None = None,
+                        pieces: Mapping[str, ElementPieces] | None = None,
+                        exact_detail: Mapping[tuple[str, str], Mapping[str, float]] | None = None
+                        ) -> str:
     """The ``[self_collision]`` section of a fitted model, centres in each link's frame."""
     lines = ["# The sphere model, fitted by `modelctl spheres fit` " + note + ".",
              "# Each entry covers one collision element of the URDF; centres are in the frame",
@@ -55,13 +75,29 @@ def self_collision_text(model: RobotModel, fitted: Sequence[FittedElement],
             lines.append(f"    # {e.a} - {e.b}: adjacent, never checked")
     lines.append("]")
     exact = [e for e in evidence if e.kind == "exact"]
-    lines += ["# link pairs the spheres cannot tell apart (their spheres overlap in most samples",
-              "# where the geometry is apart): checked on their exact geometry with coal instead",
+    lines += ["# link pairs the spheres serve badly (their spheres overlap in many samples where",
+              "# the geometry is apart): checked on convex pieces of their geometry instead",
               "exact = ["]
     for e in exact:
+        cost = (exact_detail or {}).get((e.a, e.b), {}).get("gjk_iterations_per_check")
         lines.append(f'    ["{e.a}", "{e.b}"],   # geometry in collision in {e.collisions} of '
-                     f"{e.samples} samples")
+                     f"{e.samples} samples"
+                     + (f"; {cost:.2f} GJK iterations per check" if cost is not None else ""))
     lines.append("]")
+    if exact_buffer is not None:
+        lines.append(f"exact_buffer = {_num(exact_buffer)}   # m: an exact pair is in collision "
+                     "closer than this")
+    for name, p in sorted((pieces or {}).items()):
+        if not p.cuts:                  # convex, or one hull: nothing to store
+            continue
+        cuts = link_frame_cuts(model, p)
+        lines += ["", "# the convex pieces of a mesh of an exact pair: its triangles, refined to "
+                  "`edge`, cut in turn", "# by planes [piece, nx, ny, nz, offset] (the part of "
+                  "that piece at n . x >= offset becomes", f"# a new piece; link frame); "
+                  f"{len(p.pieces)} pieces; full precision, so the guard rebuilds the same ones",
+                  "[[self_collision.pieces]]", f'element = "{name}"', f"edge = {p.edge!r}",
+                  "cuts = [" + ", ".join("[" + ", ".join([str(c[0])] + [repr(v) for v in c[1:]])
+                                         + "]" for c in cuts) + "]"]
     for f in fitted:
         local = link_centres(model, f)
         lines += ["", "[[self_collision.spheres]]",

@@ -27,6 +27,7 @@ from modelctl.model import RobotModel
 from modelctl.safety import kernels
 from modelctl.safety.covering import cover
 from modelctl.safety.geometry import find_primitive
+from modelctl.safety.proof_cache import ProofCache
 from modelctl.safety.pruning import far_pairs
 from modelctl.safety.settings import SelfCollisionSettings
 
@@ -97,9 +98,13 @@ class SphereModel:
 
     @classmethod
     def from_settings(cls, model: RobotModel, settings: SelfCollisionSettings,
-                      path: Path | None = None) -> SphereModel:
+                      path: Path | None = None, prune: bool = True,
+                      cache: ProofCache | None = None) -> SphereModel:
         """The model of a ``[self_collision]`` section; sphere pairs proven never to overlap
-        within the joint limits are left out (:mod:`.pruning`; :meth:`unpruned` has them)."""
+        within the joint limits are left out (:mod:`.pruning`; :meth:`unpruned` has them),
+        unless ``prune`` is False (the same verdicts: ``spheres fit`` judges many candidate
+        models on samples and proves only the one it writes); ``cache`` keeps the proof
+        across runs (:mod:`.proof_cache`)."""
         where0 = f"{path or model.urdf.path}: [[self_collision.spheres]]"
         joint_of_link = {}
         for j, link in enumerate(body_names(model)):
@@ -161,9 +166,10 @@ class SphereModel:
         codes = np.array(code, dtype=int)
         local = np.array([r[3] for r in rows]).reshape(-1, 3)
         candidates = None
-        if len(pi):
+        if len(pi) and prune:
             far, _ = far_pairs(Chain.from_model(model), model.lower, model.upper, joints,
-                               local, pi, pj, radii[pi] + radii[pj] + settings.buffer)
+                               local, pi, pj, radii[pi] + radii[pj] + settings.buffer,
+                               cache=cache)
             if far.any():
                 for arr in (pi, pj, codes):
                     arr.setflags(write=False)

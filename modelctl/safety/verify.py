@@ -10,7 +10,10 @@ checks that nothing is lost. For N configurations it compares the sphere model's
   configurations take a few seconds in one process). Its GeometryModel holds exactly the
   geometry pairs between the *body pairs the sphere model checks*
   (:attr:`SphereModel.body_pairs`): neighbouring links, which always touch at their joint,
-  and ignored pairs are excluded in both, so the two answer the same question. Collision
+  and ignored pairs are excluded in both, so the two answer the same question. The judge's
+  pass over all N configurations is one call into Pinocchio's batch check
+  (``computeCollisionsInParallel``, ``threads`` of it; issue 21), pair by pair only for the
+  ignored pairs and the missed configurations. Collision
   requests run with contacts enabled: Pinocchio's default (boolean-only GJK) reported
   some deeply penetrating pairs as free;
 - **the guard's whole self-collision model** is judged (issue 12): it rejects a
@@ -60,6 +63,8 @@ from modelctl.safety.spheres import SphereModel, body_names, neighbours
 DISTANCE_SAMPLES = 5000
 #: configurations checked with python-fcl as well
 CROSSCHECK_SAMPLES = 300
+#: configurations per call of the batch collision check
+BATCH = 10_000
 #: distances closer than this count as equal (m): coal's GJK/EPA tolerance is 1e-6
 AGREE = 1e-5
 #: a witness point must lie this close to its solid (m)
@@ -108,6 +113,8 @@ class ExactGeometry:
             # contacts, verdicts match coal's signed distances on 1.2e6 pair checks
             request.enable_contact = True
         self._q = pin.neutral(model.pin)
+        self._pool: pin.GeometryPool | None = None
+        self._pool_threads = 0
 
     @property
     def size(self) -> int:
@@ -119,6 +126,28 @@ class ExactGeometry:
         m, d, g, gd, qp = self.model, self.data, self.geometry, self.geometry_data, self._q
         for n, q in enumerate(Q):
             out[n] = pin.computeCollisions(m.pin, d, g, gd, m.to_pinocchio(q, qp), False)
+        return out
+
+    def collides_batch(self, Q: np.ndarray, threads: int = 1) -> np.ndarray:
+        """:meth:`collides` in one call into Pinocchio's batch (a pool of ``threads``
+        geometry data, contacts enabled as here; the configurations' loop in C++)."""
+        if not self.size:
+            return np.zeros(Q.shape[0], dtype=bool)
+        if self._pool is None or self._pool_threads != threads:
+            self._pool = pin.GeometryPool(self.model.pin, self.geometry, threads)
+            for gd in self._pool.getGeometryDatas():
+                for request in gd.collisionRequests:
+                    request.enable_contact = True
+            self._pool_threads = threads
+        out = np.empty(Q.shape[0], dtype=bool)
+        for start in range(0, Q.shape[0], BATCH):
+            chunk = Q[start:start + BATCH]
+            qs = np.empty((self.model.pin.nq, chunk.shape[0]))
+            for n, q in enumerate(chunk):
+                qs[:, n] = self.model.to_pinocchio(q, self._q)
+            out[start:start + chunk.shape[0]] = np.asarray(
+                pin.computeCollisionsInParallel(threads, self._pool, qs, False, False),
+                dtype=bool)
         return out
 
     def pair_collisions(self, Q: np.ndarray) -> np.ndarray:
@@ -349,6 +378,12 @@ def crosscheck(model: RobotModel, exact: ExactGeometry, Q: np.ndarray, R: np.nda
     """coal against python-fcl at configurations ``Q`` with joint placements ``R``, ``p``."""
     other = FclGeometry(model, exact)
     sel = np.array(other.pairs, dtype=int)
+    if not sel.size:                 # no primitive pairs (meshes only): nothing to compare
+        return CrossCheck(configurations=int(Q.shape[0]), pair_checks=0,
+                          collision_disagreements=0, penetration_max_diff=None,
+                          separation_diff=_stats(np.zeros(0)),
+                          min_distance_diff=_stats(np.zeros(0)), fcl_closer=0,
+                          fcl_farther=0, coal_witnessed=0)
     coal_d = exact.distances(Q)[:, sel]
     coal_hit = exact.pair_collisions(Q)[:, sel]
     fcl_hit = np.empty_like(coal_d, dtype=bool)
@@ -384,7 +419,7 @@ def crosscheck(model: RobotModel, exact: ExactGeometry, Q: np.ndarray, R: np.nda
 def verify(model: RobotModel, spheres: SphereModel, Q: np.ndarray,
            distance_samples: int = DISTANCE_SAMPLES,
            crosscheck_samples: int = CROSSCHECK_SAMPLES, exact_pairs: ExactPairs | None = None,
-           ignore: tuple[tuple[str, str], ...] = ()) -> Verification:
+           ignore: tuple[tuple[str, str], ...] = (), threads: int = 1) -> Verification:
     """Compare the guard's self-collision model with exact geometry checks at ``Q`` (N, nv).
 
     The model rejects a configuration when a sphere pair overlaps or an exact pair
@@ -392,6 +427,7 @@ def verify(model: RobotModel, spheres: SphereModel, Q: np.ndarray,
     against coal on every separable body pair except the ``ignore``d ones that collide in
     every sample: a missed collision is a configuration the model accepts while one of
     those pairs intersects, a false alarm one it rejects while all of them are apart.
+    ``threads``: coal's collision checks of the judge run on this many threads.
     """
     Q = np.atleast_2d(np.asarray(Q, dtype=float))
     timings: dict[str, float] = {}
@@ -410,13 +446,20 @@ def verify(model: RobotModel, spheres: SphereModel, Q: np.ndarray,
     exact = ExactGeometry(model, spheres)
     everything = separable_pairs(model)
     judge_all = ExactGeometry(model, body_pairs=everything)
-    flags = judge_all.pair_collisions(Q)
     skipped = {f"{a}-{b}" for a, b in ignore} | {f"{b}-{a}" for a, b in ignore}
-    codes = np.array(judge_all.pair_codes)
-    always = tuple(c for c in dict.fromkeys(judge_all.pair_codes)
-                   if c in skipped and flags[:, codes == c].any(axis=1).all())
+    # the ignored pairs pair by pair (those in collision in every sample are not judged),
+    # then every other judged pair in one batch: collides or not, per configuration
+    ignored = tuple(p for p in everything if f"{p[0]}-{p[1]}" in skipped)
+    always: tuple[str, ...] = ()
+    if ignored:
+        judge_ignored = ExactGeometry(model, body_pairs=ignored)
+        flags = judge_ignored.pair_collisions(Q)
+        codes = np.array(judge_ignored.pair_codes)
+        always = tuple(c for c in dict.fromkeys(judge_ignored.pair_codes)
+                       if flags[:, codes == c].any(axis=1).all())
+    judged = tuple(p for p in everything if f"{p[0]}-{p[1]}" not in always)
     keep = np.array([c not in always for c in judge_all.pair_codes], dtype=bool)
-    hit = flags[:, keep].any(axis=1) if keep.any() else np.zeros(Q.shape[0], dtype=bool)
+    hit = ExactGeometry(model, body_pairs=judged).collides_batch(Q, threads)
     timings["coal_collisions"] = time.perf_counter() - t0
 
     sphere_rejected = margin < 0.0
@@ -429,7 +472,8 @@ def verify(model: RobotModel, spheres: SphereModel, Q: np.ndarray,
         # depth of each intersecting judged pair (coal's signed distance; the surfaces of
         # two meshes report 0 once they intersect): the deepest one counts
         d = judge_all.distances(Q[missed_idx])
-        depth = np.where(flags[missed_idx] & keep, np.maximum(-d, 0.0), -1.0)
+        flags = judge_all.pair_collisions(Q[missed_idx])
+        depth = np.where(flags & keep, np.maximum(-d, 0.0), -1.0)
         deepest = np.argmax(depth, axis=1)
         for k in deepest:
             code = judge_all.pair_codes[int(k)]

@@ -16,7 +16,7 @@ from strategies.registry import create
 def test_the_shipped_settings_build_every_strategy_and_the_filter(arm, urdf_dir):
     s = load_teleop_settings(urdf_dir / "schunk_5dof.urdf", required=True)
     assert s.path == urdf_dir / "schunk_5dof.teleop.toml"
-    assert set(s.strategies) == {"ppc", "bpsc", "hybrid"}
+    assert set(s.strategies) == {"ppc", "bpsc", "hybrid", "cartesian"}
     assert EWMA.from_settings(s.smoothing, arm.nv, s.where).alpha.tolist() == \
         [0.02, 0.05, 1.0, 0.05, 0.05]
     for name in s.strategies:

@@ -71,6 +71,7 @@ def test_the_built_ins_are_registered():
     assert found["ppc"] == "strategies.ppc:create"
     assert found["bpsc"] == "strategies.bpsc:create"
     assert found["hybrid"] == "strategies.hybrid:create"
+    assert found["cartesian"] == "strategies.cartesian:create"
     infos = {i.name: i for i in registry.info()}
     assert infos["ppc"].description.startswith("Position-position (eq. 6.2-6.3)")
     assert infos["ppc"].package.startswith("modelctl ")
@@ -93,7 +94,7 @@ def test_unknown_name_lists_the_installed_ones(arm):
     with pytest.raises(ConfigError) as exc:
         registry.create("joystick", arm, {}, "x.toml")
     msg = str(exc.value)
-    assert "unknown strategy 'joystick'; installed: bpsc, hybrid, ppc" in msg
+    assert "unknown strategy 'joystick'; installed: bpsc, cartesian, hybrid, ppc" in msg
     assert "\n" not in msg
 
 

@@ -1,4 +1,5 @@
-"""The UR5 and the Panda of example-robot-data (a test dependency), fitted once per run."""
+"""The UR5 and the Panda of example-robot-data (a test dependency) and the shipped arm, each
+fitted once per run."""
 
 from __future__ import annotations
 
@@ -35,15 +36,25 @@ def share() -> Path:
     return share_dir()
 
 
-@pytest.fixture(scope="session", params=sorted(ARMS))
-def fitted(request, share, tmp_path_factory) -> tuple[str, Path, RobotModel, SphereModel]:
+#: the shipped arm, re-fitted from its URDF (``--replace``: its hand-tuned model is not kept)
+SHIPPED = "schunk_5dof"
+
+
+@pytest.fixture(scope="session", params=[*sorted(ARMS), SHIPPED])
+def fitted(request, share, urdf_dir, tmp_path_factory
+           ) -> tuple[str, Path, RobotModel, SphereModel]:
     """(name, URDF copy, model, sphere model) after `modelctl spheres fit` on a copy."""
     name = request.param
     folder = tmp_path_factory.mktemp(name)
-    urdf = folder / Path(ARMS[name]).name
-    shutil.copy(share / "example-robot-data" / ARMS[name], urdf)
+    if name == SHIPPED:
+        for f in (f"{SHIPPED}.urdf", f"{SHIPPED}.toml"):
+            shutil.copy(urdf_dir / f, folder / f)
+        urdf, extra = folder / f"{SHIPPED}.urdf", ["--replace"]
+    else:
+        urdf, extra = folder / Path(ARMS[name]).name, []
+        shutil.copy(share / "example-robot-data" / ARMS[name], urdf)
     code = main(["spheres", "fit", "--urdf", str(urdf), "--package-dir", str(share),
-                 "--samples", FIT_SAMPLES, "--json"])
+                 "--samples", FIT_SAMPLES, "--json", *extra])
     assert code == 0          # 0: the written model's enclosure is certified
     cfg = load_config(urdf, required=True)
     model = RobotModel.from_urdf(urdf, [share], cfg.model.lock)

@@ -1,4 +1,5 @@
-"""spheres fit + verification on the UR5 and the Panda; the guard judged by exact geometry."""
+"""spheres fit + verification on the UR5, the Panda and the shipped arm; the guard judged by
+exact geometry on every link pair not joined by a joint."""
 
 from __future__ import annotations
 
@@ -9,12 +10,15 @@ from hypothesis import strategies as st
 
 from modelctl.config import load_config
 from modelctl.model import forward
+from modelctl.safety.convex import fit_pieces
 from modelctl.safety.enclosure import check_enclosure
 from modelctl.safety.guard import SafetyGuard
 from modelctl.safety.rules import ExactPairs
 from modelctl.safety.spheres import body_names
 from modelctl.safety.surfaces import surfaces
 from modelctl.safety.verify import verify
+
+from .conftest import SHIPPED
 
 #: small in tests; the recorded runs use 20,000 (docs/performance.md)
 VERIFY_SAMPLES = 600
@@ -25,12 +29,12 @@ ALWAYS_SAMPLES = 300
 
 
 def test_fitted_model_is_certified_and_misses_nothing(fitted):
-    _, urdf, model, spheres = fitted
+    name, urdf, model, spheres = fitted
     enclosure = check_enclosure(model, spheres)
     assert all(e.ok for e in enclosure), [e for e in enclosure if not e.ok]
-    assert {e.kind for e in enclosure} >= {"mesh"}
+    assert {e.kind for e in enclosure} >= ({"mesh"} if name != SHIPPED else {"cylinder"})
     sc = load_config(urdf, required=True).safety.self_collision
-    exact = ExactPairs(model, sc.exact, sc.exact_distance) if sc.exact else None
+    exact = ExactPairs.from_settings(model, sc) if sc.exact else None
     Q = model.sample(np.random.default_rng(21), VERIFY_SAMPLES)
     v = verify(model, spheres, Q, distance_samples=40, crosscheck_samples=10,
                exact_pairs=exact, ignore=sc.ignore)
@@ -46,19 +50,42 @@ def test_fit_checks_the_unresolvable_pairs_exactly(fitted):
     name, urdf, _, spheres = fitted
     sc = load_config(urdf, required=True).safety.self_collision
     expected = {"ur5": {frozenset(("forearm_link", "wrist_2_link"))},
-                "panda": {frozenset(("panda_link5", "panda_link7"))}}[name]
+                "panda": {frozenset(("panda_link5", "panda_link7"))}, SHIPPED: set()}[name]
     assert expected <= {frozenset(p) for p in sc.exact}
     assert not {frozenset(p) for p in sc.exact} & {frozenset(p) for p in sc.ignore}
     assert not {frozenset(p) for p in sc.exact} & {frozenset(p) for p in spheres.body_pairs}
 
 
 def test_fitted_toml_is_readable_and_editable(fitted):
-    _, urdf, model, spheres = fitted
+    name, urdf, model, spheres = fitted
     text = urdf.with_suffix(".toml").read_text()
-    assert "[self_collision]" in text and "CHECK" in text and "samples" in text
+    assert "[self_collision]" in text and "samples" in text
     cfg = load_config(urdf, required=True)
-    assert cfg.safety.table is not None and cfg.model.tool_frame == model.end_link()
+    assert cfg.safety.table is not None
+    if name != SHIPPED:           # the shipped [model] and [table] are kept as they were
+        assert "CHECK" in text and cfg.model.tool_frame == model.end_link()
     assert spheres.size == sum(len(s.radii) for s in cfg.safety.self_collision.spheres)
+
+
+def test_stored_pieces_are_the_fitted_ones(fitted):
+    """The pieces the guard builds from the stored cuts (link frame, in the .toml) are the
+    ones the fit cut (joint frame): every mesh of an exact pair, split again here."""
+    _, urdf, model, _ = fitted
+    sc = load_config(urdf, required=True).safety.self_collision
+    if not sc.exact:
+        return
+    rule = ExactPairs.from_settings(model, sc)
+    by_index = {s.index: s for s in surfaces(model)}
+    stored = {p.element for p in sc.pieces}
+    for k, e in rule.elements.items():
+        if by_index[k].kind != "mesh":
+            continue
+        again = fit_pieces(by_index[k])
+        assert len(e.pieces) == len(again.pieces), e.name
+        assert (len(again.pieces) > 1) == (e.name in stored)
+        for p, q in zip(e.pieces, again.pieces, strict=True):
+            np.testing.assert_allclose(np.sort(p.vertices, axis=0),
+                                       np.sort(q.vertices, axis=0), atol=1e-9)
 
 
 def separable(model) -> list[tuple[int, int]]:
@@ -158,7 +185,8 @@ def test_guard_never_sends_collisions_or_below_table(fitted, data):
     sent = np.array(out)
     if verdict.ok:
         assert not judge.self_collision(sent)
-        assert judge.lowest(sent) >= judge.z_min - 1e-9
+        if fitted[0] != SHIPPED:     # its table rule checks the tool points, not every link
+            assert judge.lowest(sent) >= judge.z_min - 1e-9
         assert model.within_limits(sent, 1e-9)
     else:
         np.testing.assert_array_equal(sent, q0)

@@ -47,3 +47,14 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args, needle):
     assert code == 2
     assert needle in err and len(err.splitlines()) == 1
     assert not (tmp_path / "runs").exists()
+
+
+def test_damper_flag_reaches_the_guard(capsys):
+    """--damper puts the velocity damper into the guard (the summary's setup says so);
+    without the flag the file's [damper] enabled (off) holds."""
+    for flags, expected in (([], False), (["--damper"], True), (["--no-damper"], False)):
+        assert main(["teleop", "--master", "sim", "--duration", "0.2", "--no-log", "--quiet",
+                     "--json", *flags]) == 0
+        out = json.loads(capsys.readouterr().out)
+        assert out["setup"]["damper"] is expected
+        assert ("damper" in out["min_guard_margin"]) is expected

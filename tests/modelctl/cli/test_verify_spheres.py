@@ -19,6 +19,14 @@ J1_SHRUNK = ('link = "base_link"\ncentres = [[0.0, 0.0, 0.0289], [0.0, 0.0, 0.08
              '[0.0, 0.0, 0.1311]]\nradius = 0.030')
 
 
+@pytest.fixture(autouse=True)
+def cache_dir(tmp_path_factory, monkeypatch) -> Path:
+    """The proof cache of these runs: a folder of the test session, not the user's."""
+    folder = tmp_path_factory.mktemp("proof_cache")
+    monkeypatch.setenv("MODELCTL_CACHE_DIR", str(folder))
+    return folder
+
+
 def run(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "modelctl", *args], capture_output=True,
                           text=True, timeout=120)
@@ -104,3 +112,28 @@ def test_configuration_without_self_collision_is_exit_2(tmp_path, urdf_dir):
     # and with no configuration beside the URDF at all
     res = run("verify-spheres", "--urdf", str(copy_arm(tmp_path / "..", urdf_dir, None)))
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
+
+
+def test_proofs_are_cached_and_a_changed_model_is_proven_anew(tmp_path, urdf_dir, cache_dir,
+                                                             capsys):
+    """The second run reads the enclosure and pruning proofs back and reports the same;
+    shrunk spheres (a new key) are proven anew and fail as without the cache."""
+    urdf = copy_arm(tmp_path, urdf_dir, (urdf_dir / "schunk_5dof.toml").read_text())
+    args = ["verify-spheres", "--urdf", str(urdf), "--samples", "300", "--json"]
+    assert main(args) == 0
+    first = json.loads(capsys.readouterr().out)
+    assert first["proof_cache"]["read"] == 0 and first["proof_cache"]["written"] == 13
+    assert main(args) == 0
+    second = json.loads(capsys.readouterr().out)
+    assert second["proof_cache"] == {"folder": str(cache_dir), "read": 13, "written": 0}
+    for key in ("enclosure", "sphere_pairs", "candidate_pairs", "false_alarm_rate"):
+        assert second[key] == first[key]
+    text = (tmp_path / "arm.toml").read_text()
+    (tmp_path / "arm.toml").write_text(text.replace(J1_ENTRY, J1_SHRUNK))
+    assert main(args) == 1
+    shrunk = json.loads(capsys.readouterr().out)
+    # the J1 module's certificate is new (the pruning entry may already hold its pairs:
+    # it keeps every pair this process proved for the tree)
+    assert shrunk["enclosure_ok"] is False and shrunk["proof_cache"]["written"] >= 1
+    assert main([*args, "--no-cache"]) == 1
+    assert json.loads(capsys.readouterr().out)["enclosure"] == shrunk["enclosure"]

@@ -42,6 +42,8 @@ def test_vectors_skill_spread_rate_and_alpha():
 @pytest.mark.parametrize("spec, message", [
     ("qp", "KEY=V1,V2"),
     ("qp=maybe", "on or off"),
+    ("damper=sometimes", "on or off"),
+    ("feedback=2", "on or off"),
     ("rate=-5", "> 0"),
     ("alpha=1.5", r"\(0, 1\]"),
     ("hybrid.max_speed=0.2", "not among --strategies"),
@@ -65,3 +67,33 @@ def test_a_key_twice_and_a_bad_parameter_found_before_running():
     (p,) = parse_grid(["alpha=0.1:0.2"], S)
     with pytest.raises(ModelctlError, match="one alpha per joint"):
         check_point(p, S)
+
+
+def test_damper_and_feedback_reach_the_session(monkeypatch):
+    """Each point's damper and feedback go TrialSpec → SessionOptions → the built session's
+    guard and force law (the session is built for real, then not run)."""
+    import modelctl.loop.session as session_module
+    from modelctl.experiment.simulate import plan_study, run_trial
+
+    points = parse_grid(["damper=off,on", "feedback=off,on"], ("ppc",))
+    specs = plan_study(1, ("ppc",), 0, points, 5.0)
+    assert [(s.damper, s.feedback) for s in specs] == [
+        (False, False), (False, True), (True, False), (True, True)]
+    build, seen = session_module.build_session, []
+
+    class BuiltError(Exception):
+        pass
+
+    def spy(opts):
+        with build(opts) as session:
+            p = session.loop.p
+            seen.append((p.guard.damper is not None, "damper" in p.guard.verdict.rule_names,
+                         p.feedback is not None, p.setup["feedback"], p.setup["damper"]))
+        raise BuiltError
+
+    monkeypatch.setattr(session_module, "build_session", spy)
+    for spec in specs:
+        with pytest.raises(BuiltError):
+            run_trial(spec)
+    assert seen == [(False, False, False, "off", False), (False, False, True, "on", False),
+                    (True, True, False, "off", True), (True, True, True, "on", True)]

@@ -102,3 +102,46 @@ def test_the_same_seed_gives_the_same_session_cycle_for_cycle(tmp_path):
     strip = [line.rsplit(",", 1)[0] for line in ca]
     assert strip == [line.rsplit(",", 1)[0] for line in cb]
     assert a["status_counts"] == b["status_counts"] and a["cycles"] == b["cycles"] > 590
+
+
+def test_the_cartesian_strategy_logs_what_it_dropped(tmp_path):
+    """A strategy's own columns (``log_fields``) reach cycles.csv: the Cartesian strategy's
+    dropped yaw is the stylus axis's component across the arm's vertical plane, recomputed
+    here from the logged master joints through the Omni's URDF (Pinocchio: the stylus
+    points along −y of the ``pen`` link), not from the strategy's own stylus geometry."""
+    import math
+
+    import numpy as np
+    import pinocchio as pin
+
+    from modelctl.kinematics.stylus import ViewFrame
+    from modelctl.resources import shipped_urdf
+
+    opts = SessionOptions(strategy="cartesian", duration=12.0, run_dir=tmp_path,
+                          run_name="cart")
+    with build_session(opts) as s:
+        s.run()
+    rows = list(csv.DictReader((tmp_path / "cart" / "cycles.csv").open()))
+    assert {"strategy_dropped_yaw", "strategy_sigma5", "strategy_slowdown"} <= set(rows[0])
+    omni = pin.buildModelFromUrdf(str(shipped_urdf("phantom_omni.urdf")))
+    data = omni.createData()
+    pen = omni.getFrameId("pen")
+    view = ViewFrame()                        # the shipped view: yaw 0, pitch 0
+    checked = 0
+    for prev, r in zip(rows[:-1:7], rows[1::7], strict=True):
+        if float(r["engaged"]) != 1.0 or float(prev["engaged"]) != 1.0:
+            continue
+        t = [float(r[f"master_j{i}"]) for i in range(1, 7)]
+        q = np.array([t[0], t[1], t[2] - t[1], t[3], t[4], t[5]])
+        pin.framesForwardKinematics(omni, data, q)
+        d = view.apply(tuple(float(v) for v in -data.oMf[pen].rotation[:, 1]))
+        q1 = float(prev["strategy_q1"])       # the last command, as the strategy had it
+        want = math.asin(max(-1.0, min(1.0, -math.sin(q1) * d[0] + math.cos(q1) * d[1])))
+        assert float(r["strategy_dropped_yaw"]) == pytest.approx(want, abs=0.02)
+        checked += 1
+    assert checked > 50
+    engaged = [r for r in rows if float(r["engaged"]) == 1.0]
+    sigma = np.array([float(r["strategy_sigma5"]) for r in engaged])
+    slow = np.array([float(r["strategy_slowdown"]) for r in engaged])
+    assert np.isfinite(sigma).all() and (sigma >= 0).all()
+    assert ((slow > 0) & (slow <= 1)).all()

@@ -20,6 +20,11 @@ def test_shipped_safety_settings(arm_config):
     assert s.guard.qp is False and s.guard.solver == "active_set"
 
 
+#: a valid [self_collision] with one sphere, for entries that follow it
+_SPHERE = ("[self_collision]\n[[self_collision.spheres]]\nlink = 'link3'\nradius = 0.1\n"
+           "centres = [[0, 0, 0]]\n")
+
+
 @pytest.mark.parametrize("extra, fragment", [
     ("[table]\nheight = 'low'\n", "[table] height = 'low' must be a number"),
     ("[table]\nmargin = -1\n", "must be at least 0"),
@@ -35,6 +40,12 @@ def test_shipped_safety_settings(arm_config):
      "centres must be a non-empty list"),
     ("[self_collision]\nignore = ['link2']\n[[self_collision.spheres]]\nlink = 'link3'\n"
      "radius = 0.1\ncentres = [[0, 0, 0]]\n", "ignore must be a list of"),
+    (_SPHERE + "[[self_collision.pieces]]\nelement = 'link3/x'\nedge = 0.01\n"
+     "cuts = [[1, 1.0, 0.0, 0.0, 0.0]]\n", "(link3/x) cuts must be a list of [piece, nx, ny,"),
+    (_SPHERE + "[[self_collision.pieces]]\nelement = 'link3/x'\nedge = 0.01\n"
+     "cuts = [[0, 0.0, 0.0, 0.0, 0.1]]\n", "and n not zero; re-run modelctl spheres fit"),
+    (_SPHERE + "[[self_collision.pieces]]\nelement = 'link3/x'\nedge = -1\n",
+     "edge = -1.0 must be a positive"),
 ])
 def test_bad_safety_settings(tmp_path, urdf_dir, extra, fragment):
     urdf = tmp_path / "arm.urdf"
