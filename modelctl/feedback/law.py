@@ -40,6 +40,21 @@ class FeedbackLaw:
         self.proxy_n = 0.0
         self.fixture_n = 0.0
 
+    def warm_up(self, q: np.ndarray, dt: float) -> None:
+        """Run the per-cycle paths once at ``q`` (every fixture's linearisation and box, the
+        stylus map's products), so that the compiled kernels they call are compiled or
+        loaded before the first deadline: a fresh install compiles them at their first
+        use, which took 0.37-0.48 s in a session's first cycle near a boundary."""
+        state = self.state.evaluate(q, q, dt)
+        for fx in self.fixtures.fixtures:
+            fx.rule.margin(state)
+            fx.nearest_gradient(state)
+        nv = len(q)
+        self.map.direction(np.zeros(nv), np.zeros(3))
+        self.map.displacement(np.zeros(nv), np.zeros(3))
+        self.map.arm_motion(np.zeros(3), np.zeros(nv))
+        self.force[:] = 0.0
+
     def compute(self, master: Any, slave: Any, q_asked: np.ndarray, q_sent: np.ndarray,
                 intervened: bool, dt: float, margins: np.ndarray | None = None
                 ) -> np.ndarray:

@@ -218,6 +218,8 @@ class TeleopLoop:
         # compile and warm what runs every cycle (the QP path included) before the first
         # deadline
         p.guard.warm_up(q, p.settings.period)
+        if p.feedback is not None:
+            p.feedback.warm_up(q, p.settings.period)
         self._tip()
         if p.contact is not None and p.task is not None:
             p.contact.touching(q, p.task.standing)

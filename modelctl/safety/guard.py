@@ -163,6 +163,8 @@ class SafetyGuard:
         the box, the rows' Jacobians and one solve, so that compilation and the solver's
         first call happen before the first deadline, never on it. Remembers nothing."""
         self.check(q, q, dt)
+        if self.damper is not None:               # its step scaling (the QP-less path)
+            self.damper.scale(self.state)
         proj = self.projection
         if proj is not None:
             prev = self._prev_state(q, dt)

@@ -21,6 +21,16 @@ from modelctl.experiment.journal import Journal, journal_path
 from modelctl.experiment.runner import run_trials
 
 
+@pytest.fixture(autouse=True)
+def _python_handles_ctrl_c():
+    """Python's own Ctrl-C handler, installed again with the system (sigaction) for each
+    test: these tests send themselves SIGINT, and an earlier test of the same worker
+    process (a native library's threads) must not decide where it goes."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
 class _StopAfter:
     """An ``on_result`` that raises KeyboardInterrupt (Ctrl-C) after ``n`` results."""
 
