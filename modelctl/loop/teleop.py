@@ -93,6 +93,9 @@ class LoopParts:
 
 
 
+#: the longest the loop waits at start for a fresh master reading on the real clock, s
+FRESH_WAIT = 0.2
+
 def strategy_log_fields(strategy: object) -> tuple[str, ...]:
     """The names of a strategy's own log columns (``Strategy.log_fields``; none if it has
     no ``log_values``)."""
@@ -229,7 +232,27 @@ class TeleopLoop:
         # garbage: keep the collector from walking them again in every full collection
         gc.collect()
         gc.freeze()
+        if bool(getattr(p.clock, "realtime", False)):
+            self._fresh_master()
         self.t0 = p.clock.now()
+
+    def _fresh_master(self) -> None:
+        """On the real clock, wait (at most :data:`FRESH_WAIT` s) until the master's reading
+        is fresh again: a master sampled by its own thread (the Omni's servo callback)
+        cannot sample while the start-up above holds the interpreter (a full garbage
+        collection in a large process took over 20 ms), and the first cycle must not halt
+        on the start-up's own stall. If it stays stale, the first cycle halts on it."""
+        p = self.p
+        limit = 0.5 * p.settings.stale_timeout
+        end = time.monotonic() + FRESH_WAIT
+        while True:
+            try:
+                ms = p.master.read()
+            except DeviceError:
+                return                     # the first cycle reports it
+            if p.clock.now() - ms.time <= limit or time.monotonic() >= end:
+                return
+            time.sleep(0.001)
 
     def _finish_monitor(self) -> None:
         """Stop a monitor that runs apart (its own process) and take its last report."""

@@ -51,6 +51,8 @@ class FakeOpenHaptics:
     def __init__(self) -> None:
         self.ticks = 0
         self.t0 = time.monotonic()
+        #: the servo thread samples nothing before this monotonic time (a stalled thread)
+        self.paused_until = 0.0
         self.stop = threading.Event()
 
     def modules(self) -> dict[str, types.ModuleType]:
@@ -86,8 +88,9 @@ class FakeOpenHaptics:
                 def scheduler() -> None:
                     next_t = time.monotonic()
                     while not fake.stop.is_set():
-                        callback()
-                        fake.ticks += 1
+                        if time.monotonic() >= fake.paused_until:
+                            callback()
+                            fake.ticks += 1
                         next_t += 0.001
                         time.sleep(max(0.0, next_t - time.monotonic()))
 
@@ -118,6 +121,35 @@ def test_a_1khz_servo_callback_does_not_cost_the_loop_its_deadlines(monkeypatch)
     assert rate > 900                 # the callback ran at about 1 kHz the whole session
     moved = summary["status_counts"].get("accepted", 0)
     assert moved > 0.8 * summary["cycles"]     # the arm followed the hand, cycle by cycle
+
+
+def test_a_servo_thread_stalled_at_the_start_does_not_halt_the_first_cycle(
+        monkeypatch) -> None:
+    """The servo thread samples nothing from 40 ms before the start-up ends to 40 ms after
+    (as when the start-up holds the interpreter: a full garbage collection of a large
+    process; in CI a first reading 21 ms old halted a session at once): the
+    loop waits, bounded (0.2 s), for a fresh reading instead of halting its first cycle on
+    a stale one. A reading that stays stale still halts (tests/modelctl/loop/
+    test_faults.py)."""
+    from modelctl.loop import teleop
+
+    fake = FakeOpenHaptics()
+    for name, module in fake.modules().items():
+        monkeypatch.setitem(sys.modules, name, module)
+    freeze = teleop.gc.freeze
+
+    def freeze_while_the_servo_stalls() -> None:
+        freeze()
+        fake.paused_until = time.monotonic() + 0.08   # 40 ms into the first cycles
+        time.sleep(0.04)
+
+    monkeypatch.setattr(teleop.gc, "freeze", freeze_while_the_servo_stalls)
+    with build_session(SessionOptions(master="omni", no_scene=True, duration=1.0,
+                                      run_dir=None)) as s:
+        s.loop.p.task = None
+        summary = s.run()
+    assert summary["halt"] is None, summary["halt"]
+    assert summary["cycles"] >= 95
 
 
 def test_the_simulated_arm_process_dying_halts_the_session() -> None:
