@@ -18,10 +18,11 @@ from modelctl.experiment.table import StudyTable
 
 #: Significance level and power of the "what n participants can show" figures.
 ALPHA, POWER = 0.05, 0.8
-#: Measures compared with mean-based tests; the others (score, counts) are ordinal.
-INTERVAL_MEASURES = ("time_s",)
+#: Measures compared with mean-based tests too (the interventions: counts in the hundreds
+#: per trial); the others (score, wires) are ordinal.
+INTERVAL_MEASURES = ("time_s", "safety_interventions")
 #: Measures given a paired comparison, in report order.
-PAIRED_MEASURES = ("time_s", "score", "wires_cut")
+PAIRED_MEASURES = ("time_s", "score", "wires_cut", "safety_interventions")
 LABELS = {"time_s": "time (s)", "score": "score", "wires_cut": "wires cut",
           "wrong_wires": "wrong wires", "stations_forfeited": "stations forfeited",
           "safety_interventions": "safety interventions"}
