@@ -19,6 +19,9 @@ deadlines in 5 of 8 runs (critical path median 3.4–8.8 ms) (``docs/performance
 "Real time"). ``sched_rt_runtime_us`` (by default 950,000 of every 1,000,000 µs) keeps a
 runaway FIFO process from taking a whole core.
 
+Each process asks once its start-up is done (the monitor's compiled kernels are built and
+warmed first): compiling at a real-time priority would hold a core for seconds, and the
+kernel's real-time throttling would then stall the other real-time threads on that core.
 Threads and processes a role starts later begin at ordinary priority under FIFO
 (``SCHED_RESET_ON_FORK``), so a view process or a library's worker threads never run at
 the loop's priority; each role asks for its own (the 1 kHz servo thread asks as ``loop``).

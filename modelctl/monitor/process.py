@@ -307,10 +307,6 @@ def serve(config: MonitorConfig, commands: Any, report: _Report) -> int:
     from hardware.powercube import protocol as p
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the control loop's to handle
-    if config.scheduling is not None:
-        from hardware.priority import raise_priority
-
-        raise_priority("monitor", config.scheduling)
     try:
         monitor, bus = _build(config)
     except (ModelctlError, OSError, ValueError) as exc:
@@ -319,6 +315,14 @@ def serve(config: MonitorConfig, commands: Any, report: _Report) -> int:
     except Exception as exc:  # the bus: python-can raises its own errors
         report("error", f"{type(exc).__name__}: {exc}")
         return 2
+    # real-time priority only after the build and its warm-up: compiling at SCHED_FIFO (a
+    # fresh install compiles the monitor's kernels for seconds) would hold a core at a
+    # real-time priority, and the kernel's real-time throttling would then stall the
+    # loop's threads on that core too
+    if config.scheduling is not None:
+        from hardware.priority import raise_priority
+
+        raise_priority("monitor", config.scheduling)
     monitor.on_violation = lambda v: report("violation", v.as_dict())
     events = {"stop": threading.Event(), "gone": threading.Event()}
 

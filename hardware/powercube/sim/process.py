@@ -88,8 +88,6 @@ def serve(config: dict[str, Any], commands: Any, report: Any) -> None:
     parent's commands on ``commands`` (a line ``stop``; end of file: the parent is gone),
     ``ready`` reported on ``report``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the control loop's to handle
-    if config.get("scheduling"):
-        raise_priority("wire", config["scheduling"])
     try:
         wire = wire_with_modules(config["channel"], [ModuleSpec(**s) for s in config["specs"]],
                                  int(config["bitrate"]), float(config["latency"]),
@@ -98,6 +96,8 @@ def serve(config: dict[str, Any], commands: Any, report: Any) -> None:
         report.write(f"error {exc}\n")
         report.flush()
         return
+    if config.get("scheduling"):       # after the build: nothing slow runs at its priority
+        raise_priority("wire", config["scheduling"])
     state: dict[str, float | None] = {"orphan_since": None}
 
     def on_parent(_obj: object) -> None:
