@@ -143,17 +143,7 @@ class SimOmni:
             raise MasterInputError(
                 "simulated Omni: joints must be finite angles in rad, got "
                 f"{[float(theta1), float(theta2), float(theta3)]}")
-        r = self.ranges
-        # min(max(x, lo), hi), spelt out: max(x, lo) is lo only if lo > x, min(m, hi) is
-        # hi only if hi < m (as the builtins decide)
-        (lo1, hi1), (lo2, hi2), (lo3, hi3) = r.waist, r.shoulder, r.elbow
-        t1 = lo1 if lo1 > theta1 else theta1
-        t1 = hi1 if hi1 < t1 else t1
-        t2 = lo2 if lo2 > theta2 else theta2
-        t2 = hi2 if hi2 < t2 else t2
-        rel = theta3 - t2
-        rel = lo3 if lo3 > rel else rel
-        rel = hi3 if hi3 < rel else rel
+        t1, t2, rel = self._clamp_armature(theta1, theta2, theta3)
         with self._lock:
             theta = self._theta
             theta[0] = t1
@@ -289,16 +279,29 @@ class SimOmni:
         y0 = (c00 * x0 + c01 * x1 + c02 * x2) / det
         y1 = (c01 * x0 + c11 * x1 + c12 * x2) / det
         y2 = (c02 * x0 + c12 * x1 + c22 * x2) / det
-        # Δθ = Jᵀ y, then into the ranges as set_armature clamps (θ1, θ2, the relative θ3)
-        r = self.ranges
-        t1 = float(j[0]) + a[0] * y0 + b[0] * y1 + c[0] * y2
-        t2 = float(j[1]) + a[1] * y0 + b[1] * y1 + c[1] * y2
-        t3 = float(j[2]) + a[2] * y0 + b[2] * y1 + c[2] * y2
-        (lo1, hi1), (lo2, hi2), (lo3, hi3) = r.waist, r.shoulder, r.elbow
-        t1 = min(max(t1, lo1), hi1)
-        t2c = min(max(t2, lo2), hi2)
-        rel = min(max(t3 - t2c, lo3), hi3)
-        j[0], j[1], j[2] = t1, t2c, t2c + rel
+        # Δθ = Jᵀ y, then into the ranges as set_armature clamps
+        t1, t2, rel = self._clamp_armature(float(j[0]) + a[0] * y0 + b[0] * y1 + c[0] * y2,
+                                           float(j[1]) + a[1] * y0 + b[1] * y1 + c[1] * y2,
+                                           float(j[2]) + a[2] * y0 + b[2] * y1 + c[2] * y2)
+        j[0], j[1], j[2] = t1, t2, t2 + rel
+
+    def _clamp_armature(self, theta1: float, theta2: float, theta3: float
+                        ) -> tuple[float, float, float]:
+        """θ1, θ2 and the relative elbow θ3 − θ2 clamped into the ranges with the
+        arithmetic of :meth:`OmniRanges.clamp` (θ2 first, the elbow against the clamped
+        θ2), in floats."""
+        (lo1, hi1), (lo2, hi2), (lo3, hi3) = self.ranges.waist, self.ranges.shoulder, \
+            self.ranges.elbow
+        # min(max(x, lo), hi), spelt out: max(x, lo) is lo only if lo > x, min(m, hi) is
+        # hi only if hi < m (as the builtins decide)
+        t1 = lo1 if lo1 > theta1 else theta1
+        t1 = hi1 if hi1 < t1 else t1
+        t2 = lo2 if lo2 > theta2 else theta2
+        t2 = hi2 if hi2 < t2 else t2
+        rel = theta3 - t2
+        rel = lo3 if lo3 > rel else rel
+        rel = hi3 if hi3 < rel else rel
+        return t1, t2, rel
 
     # -- the force channel (issue 19) ---------------------------------------------------
     def enable_force(self, limits: ForceLimits) -> None:
